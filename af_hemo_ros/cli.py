@@ -1,0 +1,75 @@
+"""The ``af-hemo`` command: one entry point, one module per subcommand.
+
+Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
+``run(args) -> int``. Modules are imported only when their subcommand runs, so ``af-hemo
+validate`` never pays for importing rclpy, and the model never depends on ROS.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from af_hemo_ros import __version__
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    'run': ('af_hemo_ros.ros.node', 'run the virtual-patient node with a live summary (Ctrl-C stops)'),
+    'validate': ('af_hemo_ros.model.validation', 'sinus-rhythm check against the paper\'s Table 2'),
+    'calibrate': ('af_hemo_ros.model.calibration', 'fit the unknown resting parameters on Table 2, 1 MET'),
+    'simulate': ('af_hemo_ros.study.simulate', 'simulate one configuration and print its 16 variables'),
+    'study': ('af_hemo_ros.study.protocol', 'run the paper\'s 12-run protocol: tables, VCI, figures'),
+    'sensitivity': ('af_hemo_ros.study.sensitivity', 'the paper\'s +/-5%% parameter sensitivity check'),
+    'record': ('af_hemo_ros.recording.recorder_node', 'record the patient\'s topics to an MCAP bag'),
+    'analyze': ('af_hemo_ros.recording.analyze', 'VCI analysis of recorded MCAP sessions'),
+    'scenario': ('af_hemo_ros.controllers.scenario', 'run a closed-loop scenario file and score it'),
+}
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='af-hemo', description='Virtual atrial-fibrillation patient (Korakianitis-Shi model).')
+    parser.add_argument('--version', action='version', version=f'af-hemo {__version__}')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name, (_module, help_text) in COMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    if not argv:
+        parser.print_help()
+        return 0
+    name = argv[0]
+    if name not in COMMANDS:
+        parser.parse_args(argv[:1])  # --help, --version, or usage error for unknown commands
+        return 2
+    module_name = COMMANDS[name][0]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            print(f'af-hemo: the "{name}" command is not available in this build', file=sys.stderr)
+            return 2
+        raise
+    sub = argparse.ArgumentParser(prog=f'af-hemo {name}', description=COMMANDS[name][1].replace('%%', '%'))
+    module.add_arguments(sub)
+    args = sub.parse_args(argv[1:])
+    try:
+        return int(module.run(args) or 0)
+    except KeyboardInterrupt:
+        print('interrupted', file=sys.stderr)
+        return 130
+    except (CliError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f'af-hemo {name}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
