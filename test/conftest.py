@@ -11,3 +11,39 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 # Plots in tests never need a screen.
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+def _child_pids():
+    """PIDs of live (non-zombie) processes whose parent is this pytest process."""
+    me, children = os.getpid(), []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == me and fields[0] != 'Z':
+            children.append(int(entry))
+    return children
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope='session', autouse=True)
+def no_process_left_behind():
+    """Fail the run if any test leaves a child process (node, recorder...) running."""
+    yield
+    import signal
+    import time
+    leftovers = _child_pids()
+    for _ in range(50):  # processes that were just signalled get a moment to exit
+        if not leftovers:
+            break
+        time.sleep(0.1)
+        leftovers = _child_pids()
+    for pid in leftovers:
+        os.kill(pid, signal.SIGKILL)
+    assert not leftovers, f'tests left processes running: {leftovers}'
