@@ -18,5 +18,5 @@ print('# Pinned, fully resolved dependency set (pip freeze of requirements.in).'
 print('# Regenerate with `make lock` after editing requirements.in.')
 for line in frozen:
     name = line.split('==')[0].lower().replace('_', '-')
-    if name not in embedded and not line.startswith('-e'):
+    if name not in embedded and not line.startswith(('-e', '#')):
         print(line)
