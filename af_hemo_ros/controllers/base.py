@@ -1,0 +1,184 @@
+"""Shared plumbing of the rate-controller nodes: the control interface in one class.
+
+A controller observes the patient's topics and acts on one topic (docs/controllers.md):
+
+    observe  <patient>/beat                BeatMetrics, once per beat (stamped at beat end)
+             <patient>/events              PatientEvent, every accepted change
+             <patient>/state               HemodynamicState, 100 Hz (only if subscribe_state)
+    act      <patient>/heart_rate_command  std_msgs/Float64, commanded mean ventricular rate [bpm]
+
+``RateController`` declares the common parameters (``patient``, ``command_period_s``,
+``min_bpm``, ``max_bpm``), keeps the latest beat and MET, and every ``command_period_s`` of
+SIMULATION time asks the subclass for a rate (``compute_rate_bpm``), clamps it to
+[min_bpm, max_bpm] and publishes it. The patient obeys a command only while commands keep
+arriving, so publishing at a fixed period is what keeps the loop closed.
+
+Controllers follow the patient's simulation clock (``use_sim_time`` defaults to True here):
+the patient publishes ``/clock``, so the same controller runs unchanged at 1x or 50x.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from typing import Callable
+
+import rclpy
+import rclpy.exceptions
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.validate_namespace import validate_namespace
+from std_msgs.msg import Float64
+
+from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent
+
+DEFAULT_PATIENT = '/virtual_patient'
+# The AF RR generator needs a mean rate inside ~49.4..160.8 bpm (rhythm.py); the defaults
+# keep commands inside it. Paced patients accept a wider range: widen min/max_bpm for them.
+DEFAULT_MIN_BPM = 50.0
+DEFAULT_MAX_BPM = 160.0
+# Same QoS as the patient's data topics (RELIABLE, VOLATILE, keep last 10).
+TOPIC_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+
+def float_parameter(description: str, low: float, high: float, *, read_only: bool = False,
+                    unit: str = '') -> ParameterDescriptor:
+    """A float parameter descriptor with a closed range (integers are accepted too)."""
+    text = f'{description} [{unit}]' if unit else description
+    return ParameterDescriptor(
+        description=text, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=float(low), to_value=float(high))])
+
+
+class RateController(Node):
+    """Base class of a heart-rate controller node. Subclasses implement ``compute_rate_bpm``.
+
+    Hooks (override as needed; all run on the executor thread, keep them short):
+      - ``on_beat(msg)``    every BeatMetrics; ``self.beat`` and ``self.met`` are already updated
+      - ``on_event(msg)``   every PatientEvent
+      - ``on_state(msg)``   every HemodynamicState, only when ``subscribe_state = True``
+      - ``compute_rate_bpm() -> float | None``  every command_period_s of sim time; None = no
+        command this period (the patient falls back to its own exercise rule after its timeout)
+    """
+
+    subscribe_state = False
+
+    def __init__(self, node_name: str, **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        self._default_to_sim_time()
+        self.patient = self.declare_parameter(
+            'patient', DEFAULT_PATIENT,
+            ParameterDescriptor(description='fully qualified name of the virtual-patient node '
+                                'whose topics are used (<patient>/beat, ...)', read_only=True)).value
+        validate_namespace(self.patient)  # raises InvalidNamespaceException with the reason
+        self.command_period_s = self.declare_parameter(
+            'command_period_s', 0.5,
+            float_parameter('simulation-time period of the heart_rate_command messages', 0.02,
+                            10.0, read_only=True, unit='s')).value
+        self.min_bpm = self.declare_parameter(
+            'min_bpm', DEFAULT_MIN_BPM,
+            float_parameter('lowest rate ever commanded', 20.0, 250.0, unit='bpm')).value
+        self.max_bpm = self.declare_parameter(
+            'max_bpm', DEFAULT_MAX_BPM,
+            float_parameter('highest rate ever commanded', 20.0, 250.0, unit='bpm')).value
+        if self.min_bpm > self.max_bpm:
+            raise ValueError(f'min_bpm ({self.min_bpm}) must not exceed max_bpm ({self.max_bpm})')
+        self.add_on_set_parameters_callback(self._check_rate_limits)
+        self.add_post_set_parameters_callback(self._store_rate_limits)
+
+        self.beat: BeatMetrics | None = None     # latest beat
+        self.met: float | None = None           # patient's MET in effect (from the latest beat)
+        self.commanded_bpm: float | None = None  # last published command
+        self.commands_sent = 0
+
+        self.command_pub = self.create_publisher(
+            Float64, f'{self.patient}/heart_rate_command', TOPIC_QOS)
+        self.create_subscription(BeatMetrics, f'{self.patient}/beat', self._on_beat, TOPIC_QOS)
+        self.create_subscription(PatientEvent, f'{self.patient}/events', self.on_event, TOPIC_QOS)
+        if self.subscribe_state:
+            self.create_subscription(HemodynamicState, f'{self.patient}/state', self.on_state,
+                                     TOPIC_QOS)
+        # The node clock follows /clock (use_sim_time), so this period is simulation time.
+        self.create_timer(self.command_period_s, self._on_command_timer)
+
+    # -- hooks -------------------------------------------------------------------------------
+    def compute_rate_bpm(self) -> float | None:
+        raise NotImplementedError
+
+    def on_beat(self, msg: BeatMetrics) -> None:
+        pass
+
+    def on_event(self, msg: PatientEvent) -> None:
+        pass
+
+    def on_state(self, msg: HemodynamicState) -> None:
+        pass
+
+    # -- plumbing ----------------------------------------------------------------------------
+    def clamp_bpm(self, bpm: float) -> float:
+        return min(max(bpm, self.min_bpm), self.max_bpm)
+
+    def publish_rate(self, bpm: float) -> float:
+        """Clamp to [min_bpm, max_bpm], publish and return the commanded rate [bpm]."""
+        bpm = self.clamp_bpm(float(bpm))
+        self.command_pub.publish(Float64(data=bpm))
+        self.commanded_bpm = bpm
+        self.commands_sent += 1
+        return bpm
+
+    def _on_beat(self, msg: BeatMetrics) -> None:
+        self.beat = msg
+        self.met = msg.met
+        self.on_beat(msg)
+
+    def _on_command_timer(self) -> None:
+        bpm = self.compute_rate_bpm()
+        if bpm is None:
+            return
+        if not math.isfinite(bpm):
+            self.get_logger().error(f'controller produced a non-finite rate ({bpm}); not sent')
+            return
+        self.publish_rate(bpm)
+
+    def _check_rate_limits(self, params: list[Parameter]) -> SetParametersResult:
+        new = {p.name: p.value for p in params}
+        low = float(new.get('min_bpm', self.min_bpm))
+        high = float(new.get('max_bpm', self.max_bpm))
+        if low > high:
+            return SetParametersResult(successful=False,
+                                       reason=f'min_bpm ({low}) must not exceed max_bpm ({high})')
+        return SetParametersResult(successful=True)
+
+    def _store_rate_limits(self, params: list[Parameter]) -> None:
+        for p in params:
+            if p.name in ('min_bpm', 'max_bpm'):
+                setattr(self, p.name, float(p.value))
+
+    def _default_to_sim_time(self) -> None:
+        # use_sim_time defaults to True for controllers, unless it was given explicitly
+        # (command line, params file or parameter_overrides).
+        if 'use_sim_time' not in getattr(self, '_parameter_overrides', {}):
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+
+
+def run_controller(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Console-script body: init, spin until Ctrl-C, clean up. Returns the exit status."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.InvalidParameterValueException,
+            rclpy.exceptions.InvalidNamespaceException) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

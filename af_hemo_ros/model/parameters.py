@@ -1,0 +1,263 @@
+"""Model parameters as data: a frozen dataclass with units, YAML load/save, validation.
+
+Every field is one physical constant of the Korakianitis & Shi (K&S) model
+(/work/shared/spec/model.md §2). Defaults are the K&S values with A2017's 1-MET changes
+(C_sas, C_sat, R_sar, R_scp, R_pcp); the *shipped* default (:func:`default_parameters`) is
+the calibrated resting set in ``data/resting_calibrated.yaml``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+VALVE_MODELS = ('dynamic', 'orifice')
+DEFAULT_PARAMETER_FILE = 'resting_calibrated.yaml'
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Resting (or exercise-adjusted) parameter set of the K&S closed-loop model.
+
+    Units: pressure mmHg, volume ml, time s, R mmHg·s/ml, C ml/mmHg, L mmHg·s²/ml, E mmHg/ml.
+    """
+
+    # --- chambers: p = p0 + E(t)(V - V0) ---------------------------------------------------
+    E_lv_max: float = 2.5
+    """LV end-systolic (maximum) elastance [mmHg/ml]."""
+    E_lv_min: float = 0.1
+    """LV diastolic (minimum) elastance [mmHg/ml]."""
+    V0_lv: float = 5.0
+    """LV unstressed volume [ml]."""
+    E_rv_max: float = 1.15
+    """RV maximum elastance [mmHg/ml]."""
+    E_rv_min: float = 0.1
+    """RV minimum elastance [mmHg/ml]."""
+    V0_rv: float = 10.0
+    """RV unstressed volume [ml]."""
+    E_la_max: float = 0.25
+    """LA maximum elastance (sinus rhythm only) [mmHg/ml]."""
+    E_la_min: float = 0.15
+    """LA minimum (passive) elastance [mmHg/ml]."""
+    V0_la: float = 4.0
+    """LA unstressed volume [ml]."""
+    E_ra_max: float = 0.25
+    """RA maximum elastance (sinus rhythm only) [mmHg/ml]."""
+    E_ra_min: float = 0.15
+    """RA minimum (passive) elastance [mmHg/ml]."""
+    V0_ra: float = 4.0
+    """RA unstressed volume [ml]."""
+    p0: float = 1.0
+    """Chamber pressure offset p0 [mmHg]."""
+
+    # --- activation timing (scaled with the current beat's RR, see docs/model.md) ----------
+    T_vcp_1s: float = 0.30
+    """Ventricular contraction duration at RR = 1 s [s]; T_vcp = T_vcp_1s·sqrt(RR/1 s)."""
+    T_vrp_1s: float = 0.15
+    """Ventricular relaxation duration at RR = 1 s [s]; T_vrp = T_vrp_1s·sqrt(RR/1 s)."""
+    T_pwb_1s: float = 0.92
+    """Atrial P-wave onset at RR = 1 s [s]; onset = RR - (1 s - T_pwb_1s)·sqrt(RR/1 s)."""
+    T_pww_1s: float = 0.09
+    """Atrial P-wave duration at RR = 1 s [s]; T_pww = T_pww_1s·sqrt(RR/1 s)."""
+
+    # --- valves --------------------------------------------------------------------------
+    valve_model: str = 'dynamic'
+    """'dynamic' (K&S leaflet-angle ODE) or 'orifice' (diode, no backflow)."""
+    CQ_mi: float = 400.0
+    """Mitral flow coefficient [ml s^-1 mmHg^-1/2]."""
+    CQ_ao: float = 350.0
+    """Aortic flow coefficient [ml s^-1 mmHg^-1/2]."""
+    CQ_ti: float = 400.0
+    """Tricuspid flow coefficient [ml s^-1 mmHg^-1/2]."""
+    CQ_po: float = 350.0
+    """Pulmonary flow coefficient [ml s^-1 mmHg^-1/2]."""
+    K_p: float = 5500.0
+    """Pressure-force coefficient of the leaflet ODE [rad s^-2 mmHg^-1]."""
+    K_f: float = 50.0
+    """Friction coefficient [s^-1]."""
+    K_b: float = 2.0
+    """Blood-motion (drag) coefficient [rad s^-2 per ml/s]."""
+    K_v_mi: float = 3.5
+    """Mitral vortex coefficient [rad s^-2 per ml/s]."""
+    K_v_ao: float = 7.0
+    """Aortic vortex coefficient [rad s^-2 per ml/s]."""
+    K_v_ti: float = 3.5
+    """Tricuspid vortex coefficient [rad s^-2 per ml/s]."""
+    K_v_po: float = 3.5
+    """Pulmonary vortex coefficient [rad s^-2 per ml/s]."""
+    theta_max_mi_deg: float = 75.0
+    """Mitral maximum opening angle [deg]."""
+    theta_max_ao_deg: float = 75.0
+    """Aortic maximum opening angle [deg] (lower it to model stenosis)."""
+    theta_max_ti_deg: float = 75.0
+    """Tricuspid maximum opening angle [deg]."""
+    theta_max_po_deg: float = 75.0
+    """Pulmonary maximum opening angle [deg]."""
+    theta_min_deg: float = 5.0
+    """Closed-leaflet angle of every valve [deg]."""
+    theta_max_healthy_deg: float = 75.0
+    """Healthy maximum angle used in the area-ratio denominator [deg]."""
+
+    # --- systemic circulation --------------------------------------------------------------
+    R_sas: float = 0.003
+    """Aortic-sinus resistance [mmHg s/ml]."""
+    C_sas: float = 0.064
+    """Aortic-sinus compliance [ml/mmHg] (A2017 1 MET; K&S 0.08)."""
+    L_sas: float = 6.2e-5
+    """Aortic-sinus inertance [mmHg s^2/ml]."""
+    R_sat: float = 0.05
+    """Systemic artery resistance [mmHg s/ml]."""
+    C_sat: float = 1.28
+    """Systemic artery compliance [ml/mmHg] (A2017 1 MET; K&S 1.6)."""
+    L_sat: float = 0.0017
+    """Systemic artery inertance [mmHg s^2/ml]."""
+    R_sar: float = 0.44
+    """Systemic arteriole resistance [mmHg s/ml] (A2017 1 MET; K&S 0.5)."""
+    R_scp: float = 0.4576
+    """Systemic capillary resistance [mmHg s/ml] (A2017 1 MET; K&S 0.52)."""
+    R_svn: float = 0.075
+    """Systemic vein resistance [mmHg s/ml]."""
+    C_svn: float = 20.5
+    """Systemic vein compliance [ml/mmHg]."""
+
+    # --- pulmonary circulation ---------------------------------------------------------------
+    R_pas: float = 0.002
+    """Pulmonary artery-sinus resistance [mmHg s/ml]."""
+    C_pas: float = 0.18
+    """Pulmonary artery-sinus compliance [ml/mmHg]."""
+    L_pas: float = 5.2e-5
+    """Pulmonary artery-sinus inertance [mmHg s^2/ml]."""
+    R_pat: float = 0.01
+    """Pulmonary artery resistance [mmHg s/ml]."""
+    C_pat: float = 3.8
+    """Pulmonary artery compliance [ml/mmHg]."""
+    L_pat: float = 0.0017
+    """Pulmonary artery inertance [mmHg s^2/ml]."""
+    R_par: float = 0.05
+    """Pulmonary arteriole resistance [mmHg s/ml]."""
+    R_pcp: float = 0.0385
+    """Pulmonary capillary resistance [mmHg s/ml] (A2017 1 MET; K&S 0.25)."""
+    R_pvn: float = 0.006
+    """Pulmonary vein resistance [mmHg s/ml]."""
+    C_pvn: float = 20.5
+    """Pulmonary vein compliance [ml/mmHg]."""
+
+    # --- circulating volume -----------------------------------------------------------------
+    stressed_volume_ml: float = 1293.8
+    """Total circulating (stressed) volume sum(V_chambers) + sum(C·p) [ml]; conserved. The
+    K&S initial state gives 1293.8 ml with the 1-MET compliances."""
+
+    def __post_init__(self):
+        validate(self)
+
+    # ------------------------------------------------------------------------------------------
+    def replace(self, **changes) -> 'Parameters':
+        """A copy with some fields changed (validated)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f'unknown parameter(s): {", ".join(sorted(unknown))}')
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> 'Parameters':
+        if not isinstance(data, dict):
+            raise ValueError('parameter data must be a mapping of name: value')
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f'unknown parameter(s): {", ".join(sorted(unknown))}')
+        values = {}
+        for name, value in data.items():
+            if name == 'valve_model':
+                values[name] = str(value)
+                continue
+            try:
+                values[name] = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f'parameter {name} must be a number, got {value!r}') from None
+        return cls(**values)
+
+
+# Quantities that must be strictly positive (a negative compliance, resistance ... is unphysical).
+_POSITIVE = (
+    'E_lv_max E_lv_min E_rv_max E_rv_min E_la_max E_la_min E_ra_max E_ra_min '
+    'T_vcp_1s T_vrp_1s T_pww_1s CQ_mi CQ_ao CQ_ti CQ_po K_p K_f '
+    'theta_max_mi_deg theta_max_ao_deg theta_max_ti_deg theta_max_po_deg theta_max_healthy_deg '
+    'R_sas C_sas L_sas R_sat C_sat L_sat R_sar R_scp R_svn C_svn '
+    'R_pas C_pas L_pas R_pat C_pat L_pat R_par R_pcp R_pvn C_pvn stressed_volume_ml').split()
+_NON_NEGATIVE = 'V0_lv V0_rv V0_la V0_ra K_b K_v_mi K_v_ao K_v_ti K_v_po theta_min_deg'.split()
+
+
+def validate(p: Parameters) -> None:
+    """Raise ValueError naming the first parameter that is out of its physical range."""
+    if p.valve_model not in VALVE_MODELS:
+        raise ValueError(f'valve_model must be one of {VALVE_MODELS}, got {p.valve_model!r}')
+    for f in fields(p):
+        if f.name == 'valve_model':
+            continue
+        v = getattr(p, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f'parameter {f.name} must be a number, got {v!r}')
+        if not math.isfinite(v):
+            raise ValueError(f'parameter {f.name} must be finite, got {v!r}')
+    for name in _POSITIVE:
+        if getattr(p, name) <= 0.0:
+            raise ValueError(f'parameter {name} must be > 0, got {getattr(p, name)!r}')
+    for name in _NON_NEGATIVE:
+        if getattr(p, name) < 0.0:
+            raise ValueError(f'parameter {name} must be >= 0, got {getattr(p, name)!r}')
+    for ch in ('lv', 'rv', 'la', 'ra'):
+        if getattr(p, f'E_{ch}_max') < getattr(p, f'E_{ch}_min'):
+            raise ValueError(f'parameter E_{ch}_max must be >= E_{ch}_min')
+    for v in ('mi', 'ao', 'ti', 'po'):
+        tmax = getattr(p, f'theta_max_{v}_deg')
+        if not p.theta_min_deg < tmax <= 90.0:
+            raise ValueError(f'parameter theta_max_{v}_deg must be in (theta_min_deg, 90], got {tmax!r}')
+    if not p.theta_min_deg < p.theta_max_healthy_deg <= 90.0:
+        raise ValueError('parameter theta_max_healthy_deg must be in (theta_min_deg, 90]')
+    if not 0.0 < p.T_pwb_1s < 1.0:
+        raise ValueError(f'parameter T_pwb_1s must be in (0, 1) s, got {p.T_pwb_1s!r}')
+    if p.T_vcp_1s + p.T_vrp_1s >= 1.0:
+        raise ValueError('parameters T_vcp_1s + T_vrp_1s must be < 1 s')
+
+
+def load_parameters(path) -> Parameters:
+    """Load a parameter YAML (a mapping name: value; missing names keep the K&S/1-MET default)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'parameter file not found: {path}')
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    if isinstance(data, dict) and 'parameters' in data:
+        data = data['parameters']
+    return Parameters.from_dict(data)
+
+
+def save_parameters(p: Parameters, path, header: str | None = None) -> None:
+    """Write every field to YAML (with an optional comment header)."""
+    text = yaml.safe_dump({'parameters': p.to_dict()}, sort_keys=False)
+    if header:
+        text = ''.join(f'# {line}\n' for line in header.splitlines()) + text
+    Path(path).write_text(text)
+
+
+def default_parameters() -> Parameters:
+    """The shipped calibrated resting (1 MET) parameter set."""
+    ref = resources.files('af_hemo_ros.model') / 'data' / DEFAULT_PARAMETER_FILE
+    with resources.as_file(ref) as path:
+        if Path(path).is_file():
+            return load_parameters(path)
+    return Parameters()
+
+
+def ks_parameters() -> Parameters:
+    """The original K&S J Biomech 2006 set (before A2017's 1-MET changes), K&S initial volume."""
+    return Parameters(C_sas=0.08, C_sat=1.6, R_sar=0.5, R_scp=0.52, R_pcp=0.25,
+                      stressed_volume_ml=1327.4)
