@@ -26,11 +26,12 @@ changing rate never restarts the 1/f correlation.
 Pink noise: FFT spectral shaping (Timmer & König 1995) in blocks of ``block_beats`` beats.
 Consecutive blocks are joined by an equal-power crossfade over ``overlap_beats`` beats (see
 :class:`PinkNoiseStream`), so the stream is endless, has unit variance everywhere and no step at a
-join. A block of 8192 beats (the default) holds a whole 5,000-beat study run, so study runs see
-one uninterrupted FFT realization; the joins only matter for long live sessions.
+join. The study sets the block to the run length, so a study run is one uninterrupted FFT
+realization, exactly standardized; the joins only matter for long live sessions (the default
+block of 8192 beats lasts ~1.5 h at 90 bpm).
 
 Rates where the moment-matched Gaussian part vanishes (sigma^2 <= 1/gamma^2, i.e. outside about
-49.4..160.8 bpm) get a documented fallback by default: sigma_G is kept at a floor of
+49.4..160.8 bpm; with the floor below, outside 49.5..160.5 bpm) get a documented fallback by default: sigma_G is kept at a floor of
 ``SIGMA_G_FLOOR_FRACTION * sigma`` and the exponential rate is raised to keep mean and SD exact
 (gamma_eff = 1/sqrt(sigma^2 - sigma_G^2)); a RuntimeWarning is issued once per generator. With
 ``out_of_range='raise'`` such rates raise ValueError instead. All eight rates of the paper's
@@ -39,7 +40,7 @@ study (70..160 bpm) are inside the feasible range and unaffected.
 The Gaussian tail can produce physiologically absurd beats (RR of 0.06 s at 70 bpm about once
 in 10^5 beats), which the model rejects (HR > 250 bpm). AF beats are therefore clamped at
 ``rr_min_s`` (default 0.24 s = 250 bpm; ``rr_min_s=None`` gives the raw EMG): at the study's
-rates this touches at most 0.16 % of beats (130 bpm) and moves the mean RR by < 0.01 %.
+rates this touches at most ~0.2 % of beats (130-140 bpm) and moves the mean RR by < 0.01 %.
 """
 from __future__ import annotations
 
@@ -155,11 +156,13 @@ def emg_skewness(sigma_g: float, gamma: float) -> float:
 # Endless standardized pink noise
 # --------------------------------------------------------------------------------------------
 
-def _pink_block(rng: np.random.Generator, n: int) -> np.ndarray:
+def _pink_block(rng: np.random.Generator, n: int, n_standardize: int | None = None) -> np.ndarray:
     """One FFT-shaped 1/f Gaussian block of length n, standardized to mean 0 and SD 1.
 
     Complex Gaussian coefficients at f_k = k/n, k = 1..n/2, scaled by f_k^-1/2 (PSD ~ 1/f),
     zero DC, Hermitian symmetry implied by irfft. The Nyquist coefficient is made real.
+    The mean and SD used to standardize are those of the first ``n_standardize`` samples
+    (default all), so the emitted part of a block is exactly standardized.
     """
     k = np.arange(1, n // 2 + 1)
     scale = (k / n) ** -0.5
@@ -168,8 +171,8 @@ def _pink_block(rng: np.random.Generator, n: int) -> np.ndarray:
     if n % 2 == 0:
         coef[-1] = coef[-1].real * math.sqrt(2.0)
     x = np.fft.irfft(coef, n)
-    x -= x.mean()
-    return x / x.std()
+    head = x[:n if n_standardize is None else n_standardize]
+    return (x - head.mean()) / head.std()
 
 
 class PinkNoiseStream:
@@ -182,6 +185,11 @@ class PinkNoiseStream:
     join and there is no step; the 1/f correlation is that of one block (down to f = 1/block)
     and fades out across a join rather than being cut. We chose this over a single long
     pre-generated block because a live session has no known length.
+
+    Each block's emitted samples are standardized over the block, so a run that fits in the
+    first block (the study sets ``block_beats`` to the run length) has a Gaussian part with
+    exactly mean 0 and SD 1. Over a shorter window the mean of 1/f noise wanders (that is what
+    1/f means): e.g. over 3000 of 8192 beats it can sit 0.3-0.4 SD away from 0.
     The output depends only on the seed, not on how many samples are taken per call.
     """
 
@@ -201,7 +209,7 @@ class PinkNoiseStream:
         self._pos = 0
 
     def _refill(self) -> None:
-        raw = _pink_block(self._rng, self.block_beats + self.overlap_beats)
+        raw = _pink_block(self._rng, self.block_beats + self.overlap_beats, self.block_beats)
         out = raw[:self.block_beats].copy()
         if self._tail is not None and self.overlap_beats:
             o = self.overlap_beats
@@ -383,7 +391,7 @@ class AFRhythm(RhythmGenerator):
         rr = p.mu_g_s + p.sigma_g_s * z + e / p.gamma_hz
         if self.rr_min_s is not None:
             # The Gaussian tail can give absurd beats (down to ~0.06 s at 70 bpm, 1 in 10^5);
-            # clamp them at the floor (0.16 % of beats at 130 bpm, none at 160 bpm).
+            # clamp them at the floor (~0.2 % of beats at 130 bpm, none at 160 bpm).
             rr = np.maximum(rr, self.rr_min_s)
         return rr
 

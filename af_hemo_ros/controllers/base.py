@@ -19,6 +19,7 @@ the patient publishes ``/clock``, so the same controller runs unchanged at 1x or
 from __future__ import annotations
 
 import math
+import re
 import sys
 from typing import Callable
 
@@ -39,9 +40,13 @@ DEFAULT_PATIENT = '/virtual_patient'
 # keep commands inside it. Paced patients accept a wider range: widen min/max_bpm for them.
 DEFAULT_MIN_BPM = 50.0
 DEFAULT_MAX_BPM = 160.0
-# Same QoS as the patient's data topics (RELIABLE, VOLATILE, keep last 10).
+# RELIABLE/VOLATILE like the patient's topics. Commands: keep last 10. Beats and events: a deep
+# queue, because faster than real time the patient can publish a burst of beats within one
+# executor round while a subscription takes one message per round; every beat must be seen.
 TOPIC_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+BEAT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def float_parameter(description: str, low: float, high: float, *, read_only: bool = False,
@@ -51,6 +56,11 @@ def float_parameter(description: str, low: float, high: float, *, read_only: boo
     return ParameterDescriptor(
         description=text, read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=float(low), to_value=float(high))])
+
+
+def snake_case(name: str) -> str:
+    """'PvnPiController' -> 'pvn_pi_controller' (the default node name of a controller class)."""
+    return re.sub(r'(?<!^)(?=[A-Z])', '_', name).lower()
 
 
 class RateController(Node):
@@ -66,24 +76,26 @@ class RateController(Node):
 
     subscribe_state = False
 
-    def __init__(self, node_name: str, **node_kwargs) -> None:
-        super().__init__(node_name, **node_kwargs)
+    def __init__(self, node_name: str | None = None, **node_kwargs) -> None:
+        super().__init__(node_name or snake_case(type(self).__name__), **node_kwargs)
         self._default_to_sim_time()
+        self._float_names: set[str] = set()
+        self.add_pre_set_parameters_callback(self._integers_to_floats)
         self.patient = self.declare_parameter(
             'patient', DEFAULT_PATIENT,
             ParameterDescriptor(description='fully qualified name of the virtual-patient node '
                                 'whose topics are used (<patient>/beat, ...)', read_only=True)).value
         validate_namespace(self.patient)  # raises InvalidNamespaceException with the reason
-        self.command_period_s = self.declare_parameter(
+        self.command_period_s = self.declare_float(
             'command_period_s', 0.5,
             float_parameter('simulation-time period of the heart_rate_command messages', 0.02,
-                            10.0, read_only=True, unit='s')).value
-        self.min_bpm = self.declare_parameter(
+                            10.0, read_only=True, unit='s'))
+        self.min_bpm = self.declare_float(
             'min_bpm', DEFAULT_MIN_BPM,
-            float_parameter('lowest rate ever commanded', 20.0, 250.0, unit='bpm')).value
-        self.max_bpm = self.declare_parameter(
+            float_parameter('lowest rate ever commanded', 20.0, 250.0, unit='bpm'))
+        self.max_bpm = self.declare_float(
             'max_bpm', DEFAULT_MAX_BPM,
-            float_parameter('highest rate ever commanded', 20.0, 250.0, unit='bpm')).value
+            float_parameter('highest rate ever commanded', 20.0, 250.0, unit='bpm'))
         if self.min_bpm > self.max_bpm:
             raise ValueError(f'min_bpm ({self.min_bpm}) must not exceed max_bpm ({self.max_bpm})')
         self.add_on_set_parameters_callback(self._check_rate_limits)
@@ -96,11 +108,11 @@ class RateController(Node):
 
         self.command_pub = self.create_publisher(
             Float64, f'{self.patient}/heart_rate_command', TOPIC_QOS)
-        self.create_subscription(BeatMetrics, f'{self.patient}/beat', self._on_beat, TOPIC_QOS)
-        self.create_subscription(PatientEvent, f'{self.patient}/events', self.on_event, TOPIC_QOS)
+        self.create_subscription(BeatMetrics, f'{self.patient}/beat', self._on_beat, BEAT_QOS)
+        self.create_subscription(PatientEvent, f'{self.patient}/events', self.on_event, BEAT_QOS)
         if self.subscribe_state:
             self.create_subscription(HemodynamicState, f'{self.patient}/state', self.on_state,
-                                     TOPIC_QOS)
+                                     BEAT_QOS)
         # The node clock follows /clock (use_sim_time), so this period is simulation time.
         self.create_timer(self.command_period_s, self._on_command_timer)
 
@@ -118,6 +130,20 @@ class RateController(Node):
         pass
 
     # -- plumbing ----------------------------------------------------------------------------
+    def declare_float(self, name: str, default: float, descriptor: ParameterDescriptor) -> float:
+        """Declare a DOUBLE parameter that also accepts integers (``target_bpm:=90``)."""
+        self._float_names.add(name)
+        override = self._parameter_overrides.get(name)
+        if override is not None and override.type_ == Parameter.Type.INTEGER:
+            self._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE,
+                                                        float(override.value))
+        return self.declare_parameter(name, float(default), descriptor).value
+
+    def _integers_to_floats(self, params: list[Parameter]) -> list[Parameter]:
+        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                if p.name in self._float_names and p.type_ == Parameter.Type.INTEGER else p
+                for p in params]
+
     def clamp_bpm(self, bpm: float) -> float:
         return min(max(bpm, self.min_bpm), self.max_bpm)
 
@@ -159,8 +185,9 @@ class RateController(Node):
 
     def _default_to_sim_time(self) -> None:
         # use_sim_time defaults to True for controllers, unless it was given explicitly
-        # (command line, params file or parameter_overrides).
-        if 'use_sim_time' not in getattr(self, '_parameter_overrides', {}):
+        # (command line, params file or parameter_overrides). rclpy keeps those overrides in
+        # Node._parameter_overrides; there is no public accessor.
+        if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
 
 

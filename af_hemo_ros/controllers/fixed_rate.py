@@ -14,10 +14,10 @@ class FixedRateController(RateController):
 
     def __init__(self, node_name: str = 'fixed_rate_controller', **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        self.target_bpm = self.declare_parameter(
+        self.target_bpm = self.declare_float(
             'target_bpm', 90.0,
             float_parameter('the constant mean ventricular rate commanded', 20.0, 250.0,
-                            unit='bpm')).value
+                            unit='bpm'))
         self.add_post_set_parameters_callback(self._on_target_change)
 
     def compute_rate_bpm(self) -> float:

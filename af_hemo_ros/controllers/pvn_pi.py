@@ -42,12 +42,12 @@ class PvnPiController(RateController):
     GAINS = {
         'pvn_limit_mmhg': (15.0, 5.0, 40.0, 'mmHg', 'pulmonary venous pressure limit'),
         'margin_mmhg': (0.5, 0.0, 10.0, 'mmHg', 'setpoint = pvn_limit_mmhg - margin_mmhg'),
-        'kp_bpm_per_mmhg': (4.0, 0.0, 100.0, 'bpm/mmHg', 'proportional gain'),
-        'ki_bpm_per_mmhg_s': (1.0, 0.0, 100.0, 'bpm/(mmHg s)', 'integral gain'),
+        'kp_bpm_per_mmhg': (10.0, 0.0, 100.0, 'bpm/mmHg', 'proportional gain'),
+        'ki_bpm_per_mmhg_s': (4.0, 0.0, 100.0, 'bpm/(mmHg s)', 'integral gain'),
         'filter_tau_s': (3.0, 0.0, 60.0, 's', 'time constant of the P_pvn low-pass filter'),
         'resting_bpm': (0.0, 0.0, 200.0, 'bpm',
                         'resting rate of the feed-forward rule; 0 = the patient\'s own'),
-        'max_backoff_bpm': (60.0, 0.0, 150.0, 'bpm', 'largest cut below the exercise rule'),
+        'max_backoff_bpm': (40.0, 0.0, 150.0, 'bpm', 'largest cut below the exercise rule'),
         'max_boost_bpm': (0.0, 0.0, 100.0, 'bpm', 'largest rise above the exercise rule'),
         'slew_bpm_per_s': (5.0, 0.1, 100.0, 'bpm/s', 'rate limit of the command'),
     }
@@ -55,8 +55,8 @@ class PvnPiController(RateController):
     def __init__(self, node_name: str = 'pvn_pi_controller', **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         for name, (default, low, high, unit, text) in self.GAINS.items():
-            setattr(self, name, self.declare_parameter(
-                name, default, float_parameter(text, low, high, unit=unit)).value)
+            setattr(self, name, self.declare_float(
+                name, default, float_parameter(text, low, high, unit=unit)))
         self.add_post_set_parameters_callback(self._store_gains)
         self.pvn_filtered_mmhg: float | None = None
         self.integral_bpm = 0.0

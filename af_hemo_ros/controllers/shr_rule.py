@@ -18,9 +18,9 @@ class ShrRuleController(RateController):
 
     def __init__(self, node_name: str = 'shr_rule_controller', **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        self.resting_bpm = self.declare_parameter(
+        self.resting_bpm = self.declare_float(
             'resting_bpm', 70.0,
-            float_parameter('resting (1 MET) rate of the rule', 30.0, 200.0, unit='bpm')).value
+            float_parameter('resting (1 MET) rate of the rule', 30.0, 190.0, unit='bpm'))
         self.add_post_set_parameters_callback(self._on_resting_change)
 
     def compute_rate_bpm(self) -> float | None:

@@ -11,7 +11,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def ventricular_activation(t_b, T_vcp, T_vrp):
     """K&S double-cosine ventricular activation at time t_b since ventricular onset [s].
 
@@ -31,7 +31,7 @@ def ventricular_activation(t_b, T_vcp, T_vrp):
     return 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def atrial_activation(t, t_onset, T_pww):
     """K&S P-wave atrial activation (model.md §1.1 (a)) of a wave starting at t_onset [s].
 
@@ -45,13 +45,16 @@ def atrial_activation(t, t_onset, T_pww):
     return 0.5 * (1.0 - math.cos(a * s)), 0.5 * a * math.sin(a * s)
 
 
-def ventricular_timing(rr_s: float, T_vcp_1s: float, T_vrp_1s: float) -> tuple[float, float]:
-    """(T_vcp, T_vrp) of a beat of duration rr_s: both scale with sqrt(RR) (model.md §1.1 [D])."""
-    k = math.sqrt(rr_s)
+def ventricular_timing(rr_s: float, T_vcp_1s: float, T_vrp_1s: float,
+                       exponent: float = 0.5) -> tuple[float, float]:
+    """(T_vcp, T_vrp) of a beat of duration rr_s: both scale with RR^exponent (model.md §1.1 [D]:
+    sqrt)."""
+    k = rr_s ** exponent
     return T_vcp_1s * k, T_vrp_1s * k
 
 
-def atrial_timing(rr_s: float, T_pwb_1s: float, T_pww_1s: float) -> tuple[float, float]:
+def atrial_timing(rr_s: float, T_pwb_1s: float, T_pww_1s: float,
+                  exponent: float = 0.5) -> tuple[float, float]:
     """(onset within the beat, duration) of the P-wave that precedes the next ventricular onset.
 
     At RR = 1 s this is K&S's T_pwb = 0.92 s, T_pww = 0.09 s. The P-wave is tied to the *next*
@@ -59,5 +62,5 @@ def atrial_timing(rr_s: float, T_pwb_1s: float, T_pww_1s: float) -> tuple[float,
     beat and lasts T_pww_1s·sqrt(RR), so it ends 0.01·sqrt(RR) s after the next onset, before
     mitral closure (model.md §10: the atrium is relaxed at end-diastole).
     """
-    k = math.sqrt(rr_s)
+    k = rr_s ** exponent
     return rr_s - (1.0 - T_pwb_1s) * k, T_pww_1s * k

@@ -63,6 +63,9 @@ class Parameters:
     """Atrial P-wave onset at RR = 1 s [s]; onset = RR - (1 s - T_pwb_1s)·sqrt(RR/1 s)."""
     T_pww_1s: float = 0.09
     """Atrial P-wave duration at RR = 1 s [s]; T_pww = T_pww_1s·sqrt(RR/1 s)."""
+    timing_exponent: float = 0.5
+    """Exponent x of the activation-timing law T = T_1s·(RR/1 s)^x for all four durations
+    above (0.5: sqrt/Bazett-like, model.md §1.1 [D]; 1: proportional to RR) [-]."""
 
     # --- valves --------------------------------------------------------------------------
     valve_model: str = 'dynamic'
@@ -224,6 +227,8 @@ def validate(p: Parameters) -> None:
         raise ValueError('parameter theta_max_healthy_deg must be in (theta_min_deg, 90]')
     if not 0.0 < p.T_pwb_1s < 1.0:
         raise ValueError(f'parameter T_pwb_1s must be in (0, 1) s, got {p.T_pwb_1s!r}')
+    if not 0.0 <= p.timing_exponent <= 1.0:
+        raise ValueError(f'parameter timing_exponent must be in [0, 1], got {p.timing_exponent!r}')
     if p.T_vcp_1s + p.T_vrp_1s >= 1.0:
         raise ValueError('parameters T_vcp_1s + T_vrp_1s must be < 1 s')
 

@@ -17,14 +17,14 @@ from numba import njit
 DP_REGULARIZATION_MMHG = 1e-2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def area_ratio(theta, ar_denominator):
     """Orifice area ratio AR(θ) and dAR/dθ; ar_denominator = (1 - cos θ_max,healthy)²."""
     c = 1.0 - math.cos(theta)
     return c * c / ar_denominator, 2.0 * c * math.sin(theta) / ar_denominator
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def dynamic_valve_flow(dp, theta, CQ, ar_denominator):
     """Flow [ml/s] of a dynamic valve and its partial derivatives (dQ/dΔp, dQ/dθ)."""
     ar, dar = area_ratio(theta, ar_denominator)
@@ -37,7 +37,7 @@ def dynamic_valve_flow(dp, theta, CQ, ar_denominator):
     return q, dq_ddp, dq_dth
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def orifice_valve_flow(dp, CQ):
     """Flow [ml/s] of an orifice (diode) valve and dQ/dΔp."""
     if dp <= 0.0:
@@ -45,7 +45,7 @@ def orifice_valve_flow(dp, CQ):
     return CQ * math.sqrt(dp), CQ * 0.5 / math.sqrt(max(dp, DP_REGULARIZATION_MMHG))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def leaflet_force(dp, q, theta, omega, K_p, K_f, K_b, K_v):
     """Angular acceleration drive F [rad/s²] of the leaflet ODE and dF/dΔp|_Q, dF/dQ, dF/dθ|_Q."""
     c = math.cos(theta)
@@ -58,7 +58,7 @@ def leaflet_force(dp, q, theta, omega, K_p, K_f, K_b, K_v):
     return f, df_ddp, df_dq, df_dth
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def leaflet_gate(f, theta, theta_min, theta_max):
     """1 if the leaflet may accelerate in the direction of F, else 0 (it rests on a stop)."""
     if f > 0.0 and theta < theta_max:

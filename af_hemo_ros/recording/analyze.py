@@ -1,0 +1,349 @@
+"""`af-hemo analyze`: the study's 16 variables and VCI from recorded BeatMetrics.
+
+Reads recordings (our bags, any rosbag2 MCAP bag with af_hemo_msgs types, bag dirs or single
+.mcap files; truncated files are recovered with a warning) and takes every message of type
+``af_hemo_msgs/msg/BeatMetrics``, whatever its topic.
+
+Grouping: beats are grouped by (rhythm, resting_heart_rate_bpm, met rounded to 0.01). Within
+each stream (one recording, one topic) a *segment* is a run of consecutive beats with the same
+group key (a beat_index going backwards — a reset — also starts a new one). The first
+``--skip-beats`` beats of every segment (default 50, the study's warm-up) are dropped: they are
+the transient after a MET / heart-rate change, and a ramp (MET changing every beat) never
+yields a segment long enough to keep anything. ``--max-beats N`` keeps at most the first N
+beats of each group (to match ``af-hemo study --beats N``). Groups with fewer than
+``--min-beats`` kept beats are listed but not analysed.
+
+Per group, the 16 variables come from ``af_hemo_ros.model.metrics.summarize`` (signal SD of the
+mean pressures rebuilt from the per-beat ``p_*_sd`` fields). AF groups (rhythm "af") of two
+resting HRs become the series SHR (lower) and HHR (higher); sinus groups of one resting HR
+become "sr". When both series have 1, 4, 6 and 8 METs, the VCI table, the headline and the
+figures follow, computed by ``af_hemo_ros.study`` exactly as ``af-hemo study`` does. JSON:
+``{"sr": {met: summary}, "af": {"SHR": {met: summary}, "HHR": ...}, "vci": {...} | null,
+"groups": [...], "runs": {...}, "convergence_drift_pct": {...}, "meta": {...}}``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from af_hemo_ros.recording.reader import RecordingReader, RecoveryWarning
+
+BEAT_TYPE = 'af_hemo_msgs/msg/BeatMetrics'
+DEFAULT_SKIP_BEATS = 50
+DEFAULT_MIN_BEATS = 10
+MET_LEVELS = ('1', '4', '6', '8')
+# BeatMetrics fields the summary needs, plus the group key fields
+GROUP_FIELDS = ('rhythm', 'resting_heart_rate_bpm', 'met')
+EXTRA_FIELDS = ('mean_heart_rate_bpm',)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('recordings', nargs='+', metavar='BAG_OR_FILE',
+                        help='bag directories, metadata.yaml or .mcap files')
+    parser.add_argument('--json', metavar='PATH', help='write the results as JSON to PATH')
+    parser.add_argument('--out', metavar='DIR', help='write results.json, tables (csv, md) and figures to DIR')
+    parser.add_argument('--skip-beats', type=int, default=DEFAULT_SKIP_BEATS, metavar='K',
+                        help='beats dropped at the start of every segment (after each change of '
+                             'rhythm / resting HR / MET; default %(default)s)')
+    parser.add_argument('--max-beats', type=int, default=None, metavar='N',
+                        help='analyse at most the first N kept beats of each group, like '
+                             '`af-hemo study --beats N` (default: all)')
+    parser.add_argument('--min-beats', type=int, default=DEFAULT_MIN_BEATS, metavar='N',
+                        help='groups with fewer kept beats are not analysed (default %(default)s)')
+    parser.add_argument('--shr', type=float, default=None, metavar='BPM',
+                        help='resting HR of the SHR series (default: the lowest AF resting HR)')
+    parser.add_argument('--hhr', type=float, default=None, metavar='BPM',
+                        help='resting HR of the HHR series (default: the highest AF resting HR)')
+    parser.add_argument('--quiet', action='store_true', help='print only warnings and errors')
+
+
+def met_key(met: float) -> str:
+    """MET as a result key: '1', '4', '2.5' (rounded to 0.01)."""
+    return f'{round(float(met), 2):g}'
+
+
+def hr_key(hr: float) -> str:
+    return f'{round(float(hr), 2):g}'
+
+
+@dataclass
+class Group:
+    rhythm: str
+    resting_hr_bpm: float
+    met: float
+    columns: dict = field(default_factory=dict)    # field -> list of kept values
+    kept: int = 0
+    skipped: int = 0
+    ignored: int = 0     # kept beats beyond max_beats
+    segments: int = 0
+    sources: set = field(default_factory=set)
+
+    @property
+    def name(self) -> str:
+        return f'{self.rhythm} {hr_key(self.resting_hr_bpm)} bpm {met_key(self.met)} MET'
+
+
+@dataclass
+class BeatTable:
+    """All BeatMetrics read, column-wise, in stream order, with their stream label."""
+    columns: dict
+    stream: list
+    n: int
+
+
+def _metric_fields() -> tuple[str, ...]:
+    from af_hemo_ros.model.metrics import METRIC_NAMES
+    return tuple(METRIC_NAMES)
+
+
+def read_beats(paths: list[str]) -> tuple[BeatTable, dict]:
+    """Decode every BeatMetrics message of the recordings; (table, source info)."""
+    names = _metric_fields() + GROUP_FIELDS + EXTRA_FIELDS
+    columns = {n: [] for n in names}
+    stream: list[str] = []
+    info = {'recordings': [], 'files': [], 'warnings': [], 'provenance': {}}
+    for path in paths:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', RecoveryWarning)  # collected in reader.warnings
+            reader = RecordingReader(path)
+            for msg, beat in reader.decoded(type_names=[BEAT_TYPE]):
+                try:
+                    for n in names:
+                        columns[n].append(getattr(beat, n))
+                except AttributeError as exc:
+                    raise ValueError(f'{msg.file}: {msg.topic} BeatMetrics lacks a field ({exc})') from None
+                stream.append(f'{path}:{msg.topic}')
+        info['recordings'].append(str(path))
+        info['files'] += reader.files
+        info['warnings'] += reader.warnings
+        info['provenance'][str(path)] = reader.provenance()
+    return BeatTable(columns, stream, len(stream)), info
+
+
+def group_beats(table: BeatTable, skip_beats: int, max_beats: int | None = None) -> list[Group]:
+    """Split into segments, drop the first ``skip_beats`` of each, collect by group key
+    (at most ``max_beats`` per group, in recording order)."""
+    groups: dict[tuple, Group] = {}
+    cols = table.columns
+    state: dict[str, list] = {}   # stream -> [key, beat_index, beats into the segment]
+    for i in range(table.n):
+        key = (str(cols['rhythm'][i]), round(float(cols['resting_heart_rate_bpm'][i]), 2),
+               round(float(cols['met'][i]), 2))
+        beat_index = int(cols['beat_index'][i])
+        stream = table.stream[i]
+        prev = state.get(stream)
+        new_segment = prev is None or key != prev[0] or beat_index <= prev[1]
+        group = groups.get(key)
+        if group is None:
+            group = groups[key] = Group(*key, columns={n: [] for n in cols})
+        if new_segment:
+            prev = state[stream] = [key, beat_index, 0]
+            group.segments += 1
+        prev[1] = beat_index
+        prev[2] += 1
+        in_segment = prev[2]
+        if in_segment <= skip_beats:
+            group.skipped += 1
+            continue
+        if max_beats is not None and group.kept >= max_beats:
+            group.ignored += 1
+            continue
+        for n, values in cols.items():
+            group.columns[n].append(values[i])
+        group.kept += 1
+        group.sources.add(stream)
+    return sorted(groups.values(), key=lambda g: (g.rhythm, g.resting_hr_bpm, g.met))
+
+
+def summarize_group(group: Group) -> tuple[dict, dict | None]:
+    """(16-variable summary, half-split drift %) of a group's kept beats."""
+    from af_hemo_ros.model.metrics import summarize
+    from af_hemo_ros.study.statistics import half_split_drift
+    metrics = {n: np.asarray(v, dtype=float) for n, v in group.columns.items() if n != 'rhythm'}
+    summary = summarize(metrics)
+    drift = half_split_drift(metrics, summarize) if group.kept >= 4 else None
+    return summary, drift
+
+
+def _pick_series(af_hrs: list[float], shr: float | None, hhr: float | None) -> tuple[float, float] | None:
+    hrs = sorted(set(af_hrs))
+    for name, value in (('--shr', shr), ('--hhr', hhr)):
+        if value is not None and round(value, 2) not in hrs:
+            raise ValueError(f'{name} {value:g}: no AF beats at that resting HR '
+                             f'(found {", ".join(hr_key(h) for h in hrs) or "none"})')
+    low = round(shr, 2) if shr is not None else (hrs[0] if hrs else None)
+    high = round(hhr, 2) if hhr is not None else (hrs[-1] if hrs else None)
+    if low is None or high is None or low == high:
+        return None
+    if low > high:
+        raise ValueError(f'SHR ({low:g} bpm) must be lower than HHR ({high:g} bpm)')
+    return low, high
+
+
+def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: int = DEFAULT_MIN_BEATS,
+            shr: float | None = None, hhr: float | None = None, max_beats: int | None = None) -> dict:
+    """The analysis as the JSON-able result dict (module docstring)."""
+    from af_hemo_ros.study.vci import compute_vci
+    if isinstance(skip_beats, bool) or not isinstance(skip_beats, int) or skip_beats < 0:
+        raise ValueError(f'--skip-beats must be a non-negative integer, got {skip_beats!r}')
+    if isinstance(min_beats, bool) or not isinstance(min_beats, int) or min_beats < 1:
+        raise ValueError(f'--min-beats must be a positive integer, got {min_beats!r}')
+    if max_beats is not None and (isinstance(max_beats, bool) or not isinstance(max_beats, int) or max_beats < 1):
+        raise ValueError(f'--max-beats must be a positive integer, got {max_beats!r}')
+    t0 = time.perf_counter()
+    table, info = read_beats(paths)
+    read_s = time.perf_counter() - t0
+    if table.n == 0:
+        raise ValueError(f'no {BEAT_TYPE} messages in {", ".join(map(str, paths))}')
+    groups = group_beats(table, skip_beats, max_beats)
+    result = {'sr': {}, 'af': {}, 'vci': None, 'groups': [], 'runs': {}, 'convergence_drift_pct': {}}
+    usable = {}
+    for g in groups:
+        entry = {'name': g.name, 'rhythm': g.rhythm, 'resting_heart_rate_bpm': g.resting_hr_bpm,
+                 'met': g.met, 'beats': g.kept, 'skipped_beats': g.skipped, 'ignored_beats': g.ignored,
+                 'segments': g.segments,
+                 'sources': sorted(g.sources)}
+        if g.kept >= min_beats:
+            summary, drift = summarize_group(g)
+            hr = np.asarray(g.columns['heart_rate_bpm'], dtype=float)
+            rr = np.asarray(g.columns['rr_s'], dtype=float)
+            entry.update(mean_heart_rate_bpm=float(60.0 / np.mean(rr)), mean_beat_hr_bpm=float(np.mean(hr)),
+                         mean_rr_s=float(np.mean(rr)), summary=summary, drift_pct=drift)
+            usable[(g.rhythm, g.resting_hr_bpm, g.met)] = entry
+        else:
+            entry['summary'] = None
+            entry['note'] = f'fewer than {min_beats} beats kept after skipping {skip_beats} per segment'
+        result['groups'].append(entry)
+    if not usable:
+        raise ValueError(f'no group has {min_beats} or more beats after skipping the first {skip_beats} '
+                         f'of each segment ({table.n} beats read; try a smaller --skip-beats)')
+    notes = []
+    sinus_hrs = sorted({hr for (rhythm, hr, _m) in usable if rhythm == 'sinus'})
+    if sinus_hrs:
+        result['sr'] = {met_key(m): e['summary'] for (r, hr, m), e in usable.items()
+                        if r == 'sinus' and hr == sinus_hrs[0]}
+        if len(sinus_hrs) > 1:
+            notes.append(f'"sr" holds the sinus groups at {hr_key(sinus_hrs[0])} bpm; '
+                         f'others are in "groups" only')
+    series = _pick_series([hr for (r, hr, _m) in usable if r == 'af'], shr, hhr)
+    if series is None:
+        notes.append('no VCI: AF groups at two resting heart rates are needed')
+    else:
+        for label, rest in zip(('SHR', 'HHR'), series):
+            result['af'][label] = {met_key(m): e['summary'] for (r, hr, m), e in usable.items()
+                                   if r == 'af' and hr == rest}
+        missing = [f'{label} {m} MET' for label in ('SHR', 'HHR') for m in MET_LEVELS
+                   if m not in result['af'][label]]
+        if missing:
+            notes.append(f'no VCI: missing {", ".join(missing)} (need 1, 4, 6 and 8 METs in both series)')
+        else:
+            result['vci'] = compute_vci(result['af'])
+    for (r, hr, m), e in usable.items():
+        label = {'sinus': 'SR'}.get(r, r)
+        if series is not None and r == 'af' and hr in series:
+            label = 'SHR' if hr == series[0] else 'HHR'
+        run_name = f'{label} {met_key(m)} MET' if label in ('SR', 'SHR', 'HHR') else e['name']
+        result['runs'][run_name] = {'rhythm': r, 'met': m, 'hr_bpm': e['mean_heart_rate_bpm'],
+                                    'resting_heart_rate_bpm': hr, 'beats': e['beats'],
+                                    'warmup': skip_beats, 'segments': e['segments']}
+        if e['drift_pct'] is not None:
+            result['convergence_drift_pct'][run_name] = e['drift_pct']
+    total_s = time.perf_counter() - t0
+    result['meta'] = dict(info, beats_read=table.n, skip_beats=skip_beats, min_beats=min_beats, max_beats=max_beats,
+                          series_resting_hr_bpm=({'SHR': series[0], 'HHR': series[1]} if series else None),
+                          notes=notes, read_s=read_s, beats_per_s_read=table.n / read_s if read_s > 0 else None,
+                          wall_s=total_s)
+    return result
+
+
+# ----------------------------------------------------------------------------- presentation
+def groups_table(result: dict):
+    """Mean ± SD of the 16 variables, one column per analysed group."""
+    from af_hemo_ros.study.tables import Table, fmt_mean_sd
+    from af_hemo_ros.study.variables import BY_KEY, RESULT_KEYS
+    groups = [g for g in result['groups'] if g['summary'] is not None]
+    header = ['variable'] + [f'{g["name"]} (n={g["beats"]})' for g in groups]
+    csv_header = ['variable', 'unit'] + [f'{g["name"]} {kind}' for g in groups for kind in ('mean', 'sd')]
+    rows = [[f'{BY_KEY[k].label} [{BY_KEY[k].unit}]'] + [fmt_mean_sd(k, g['summary'][k]) for g in groups]
+            for k in RESULT_KEYS]
+    csv_rows = [[k, BY_KEY[k].unit] + [float(g['summary'][k][kind]) for g in groups for kind in ('mean', 'sd')]
+                for k in RESULT_KEYS]
+    skipped = [g['name'] for g in result['groups'] if g['summary'] is None]
+    notes = [f'Groups by (rhythm, resting HR, MET); the first {result["meta"]["skip_beats"]} beats of each '
+             'segment skipped. SD: of the continuous signal for P_sas, P_pas, P_pvn; across beats otherwise.']
+    if skipped:
+        notes.append(f'Not analysed (too few beats): {", ".join(skipped)}')
+    return Table('Recorded groups: mean ± SD', header, rows, csv_header, csv_rows, notes)
+
+
+def _af_table_with_recorded_hrs(result: dict):
+    from af_hemo_ros.study import tables
+    table = tables.af_table(result['af'])
+    hrs = {label: {m: result['runs'][f'{label} {m} MET']['hr_bpm'] for m in MET_LEVELS} for label in ('SHR', 'HHR')}
+    table.header = ['variable'] + [f'{tables._met_label(m)} {s} ({hrs[s][m]:.0f} bpm)'
+                                   for m in MET_LEVELS for s in ('SHR', 'HHR')]
+    table.title = 'AF groups from the recording: mean ± SD (as the paper\'s Table 4)'
+    return table
+
+
+def write_outputs(out_dir, result: dict) -> list:
+    from af_hemo_ros.study import plots, tables
+    from af_hemo_ros.study.results_io import write_json
+    written = [write_json(out_dir / 'results.json', result)]
+    written += groups_table(result).write(out_dir, 'groups')
+    if result['convergence_drift_pct']:
+        written += tables.convergence_table(result['convergence_drift_pct']).write(out_dir, 'convergence')
+    if result['vci'] is not None:
+        written += _af_table_with_recorded_hrs(result).write(out_dir, 'af_table')
+        written += tables.vci_table(result['vci']).write(out_dir, 'vci_table')
+        written.append(plots.fig3_vci(result['vci'], result['af'], out_dir / 'fig3_vci.png'))
+        written.append(plots.fig4_co_pvn(result['vci'], result['af'], out_dir / 'fig4_co_pvn.png'))
+    if all(m in result['sr'] for m in MET_LEVELS):
+        written += tables.sr_table(result['sr']).write(out_dir, 'sr_table')
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    from af_hemo_ros.study.outdir import check_output_file, prepare_out_dir
+    from af_hemo_ros.study.results_io import write_json
+    from af_hemo_ros.study import tables
+    from af_hemo_ros.study.vci import headline
+    json_path = check_output_file(args.json) if args.json else None  # fail before reading anything
+    out_dir = prepare_out_dir(args.out) if args.out else None
+    result = analyse(args.recordings, args.skip_beats, args.min_beats, args.shr, args.hhr, args.max_beats)
+    meta = result['meta']
+    for text in meta['warnings']:
+        print(f'af-hemo analyze: warning: {text}', file=sys.stderr)
+    if not args.quiet:
+        print(f'{meta["beats_read"]} beats from {len(meta["files"])} file(s) '
+              f'({meta["beats_per_s_read"]:.0f} beats/s read)')
+        print(groups_table(result).text())
+        if result['vci'] is not None:
+            s = meta['series_resting_hr_bpm']
+            print(f'SHR = resting {s["SHR"]:g} bpm, HHR = resting {s["HHR"]:g} bpm')
+            print(tables.vci_table(result['vci']).text())
+            print('Headline:')
+            for line in headline(result['vci']):
+                print('  ' + line)
+        for note in meta['notes']:
+            print(f'note: {note}')
+    if json_path is not None:
+        write_json(json_path, result)
+        if not args.quiet:
+            print(f'wrote {json_path}')
+    if out_dir is not None:
+        written = write_outputs(out_dir, result)
+        if not args.quiet:
+            print(f'wrote {len(written)} files to {out_dir}')
+    return 0
+
+
+if __name__ == '__main__':  # pragma: no cover
+    parser = argparse.ArgumentParser(prog='af-hemo analyze')
+    add_arguments(parser)
+    sys.exit(run(parser.parse_args()))

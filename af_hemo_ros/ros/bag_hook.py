@@ -1,0 +1,74 @@
+"""In-process recording of the node's own messages (``record``, ``~/start_recording``).
+
+While active, every message the node publishes on the recorded topics is also written to a
+:class:`~af_hemo_ros.recording.bag.BagRecorder` at its header stamp (``epoch + t_sim``), under
+its fully qualified topic name. No DDS round trip: nothing is lost, even far faster than real
+time. ``start``/``stop`` return ``(success, message, bag path)`` and never raise for user errors.
+"""
+from __future__ import annotations
+
+from af_hemo_ros.ros.qos import DATA_QOS, LATCHED_QOS
+
+
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+class RecordingHook:
+    def __init__(self, node):
+        self._node = node
+        self._recorder = None
+        self._names: dict[str, str] = {}
+
+    @property
+    def active(self) -> bool:
+        return self._recorder is not None
+
+    @property
+    def path(self) -> str:
+        return self._recorder.path if self._recorder is not None else ''
+
+    def start(self, recording_dir: str, name: str, provenance: dict, topics) -> tuple[bool, str, str]:
+        if self._recorder is not None:
+            return False, f'already recording to {self._recorder.path}', self._recorder.path
+        try:
+            from af_hemo_ros.recording.bag import BagRecorder
+        except ImportError as exc:   # recording is an optional part of the package
+            return False, f'recording is not available: {exc}', ''
+        try:
+            recorder = BagRecorder(recording_dir, name or None, provenance=provenance)
+        except (ValueError, OSError) as exc:
+            return False, f'cannot start recording: {exc}', ''
+        names = {}
+        for relative, msg_type in topics:
+            full = self._node.resolve_topic_name(relative)
+            qos = LATCHED_QOS if relative == '~/info' else DATA_QOS
+            recorder.add_topic(full, msg_type, qos)
+            names[relative] = full
+        self._recorder, self._names = recorder, names
+        return True, f'recording to {recorder.path}', recorder.path
+
+    def write(self, relative_topic: str, msg) -> None:
+        if self._recorder is None:
+            return
+        try:
+            self._recorder.write(self._names[relative_topic], msg, _stamp_ns(msg))
+        except (OSError, ValueError) as exc:
+            # e.g. disk full: stop recording, keep the patient running
+            self._node.get_logger().error(f'recording stopped: cannot write to {self.path}: {exc}')
+            recorder, self._recorder = self._recorder, None
+            try:
+                recorder.close()
+            except (OSError, ValueError):
+                pass
+
+    def stop(self) -> tuple[bool, str, str]:
+        if self._recorder is None:
+            return False, 'not recording', ''
+        recorder, self._recorder = self._recorder, None
+        path, count = recorder.path, recorder.message_count
+        try:
+            recorder.close()
+        except OSError as exc:
+            return False, f'error finishing {path}: {exc}', path
+        return True, f'recording finished: {path} ({count} messages)', path

@@ -1,0 +1,106 @@
+"""The virtual_patient's ROS parameters as data: names, defaults, ranges, meaning.
+
+``PARAMETERS`` is the single table the node declares from and docs/node.md documents.
+Floats are declared as DOUBLE; an INTEGER value given for one (``met:=4``) is converted by
+:func:`integers_to_doubles`, installed as a pre-set callback (ros.md §3.2).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.parameter import Parameter
+
+from af_hemo_ros.rhythm import RHYTHM_KINDS
+from af_hemo_ros.ros.pacing import RTF_RANGE
+from af_hemo_ros.ros.setpoints import MET_RANGE, RESTING_HR_RANGE_BPM
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    description: str
+    unit: str = ''
+    low: float | None = None
+    high: float | None = None
+    choices: tuple = ()
+    read_only: bool = False
+
+    @property
+    def type(self) -> int:
+        return _TYPES[type(self.default)]
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = f'{self.description} [{self.unit}]' if self.unit else self.description
+        d = ParameterDescriptor(name=self.name, type=self.type, description=text,
+                                read_only=self.read_only)
+        if self.low is not None and self.type == ParameterType.PARAMETER_DOUBLE:
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.low),
+                                                         to_value=float(self.high), step=0.0)]
+        elif self.low is not None and self.type == ParameterType.PARAMETER_INTEGER:
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+        if self.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        return d
+
+    def check(self, value) -> str | None:
+        """Why ``value`` is unacceptable (None if it is fine). Ranges are also enforced by rclpy."""
+        if self.type == ParameterType.PARAMETER_DOUBLE:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f'{self.name} must be a number, got {value!r}'
+            if not math.isfinite(value):
+                return f'{self.name} must be finite, got {value!r}'
+        if self.low is not None and not (self.low <= value <= self.high):
+            unit = f' {self.unit}' if self.unit else ''
+            return f'{self.name} must be in [{self.low:g}, {self.high:g}]{unit}, got {value!r}'
+        if self.choices and value not in self.choices:
+            return f'{self.name} must be one of {", ".join(self.choices)}, got {value!r}'
+        return None
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('met', 1.0, 'exercise level; a change is a step at the next beat '
+              '(~/set_exercise ramps)', 'MET', *MET_RANGE),
+    ParamSpec('resting_heart_rate_bpm', 70.0, 'mean ventricular rate at rest (1 MET); the exercise '
+              'rule adds +20/+40/+60 bpm at 4/6/8 METs', 'bpm', *RESTING_HR_RANGE_BPM),
+    ParamSpec('rhythm', 'af', "'af' (irregular EMG RR, passive atria), 'sinus' (regular RR, active "
+              "atria) or 'paced' (regular RR at the target rate, passive atria)",
+              choices=tuple(RHYTHM_KINDS)),
+    ParamSpec('seed', 0, 'seed of the RR-interval generator', '', 0, 2 ** 32 - 1),
+    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall-clock second', '', *RTF_RANGE),
+    ParamSpec('state_rate_hz', 100.0, 'rate of ~/state (sample_rate_hz must be an integer multiple)',
+              'Hz', 1.0, 1000.0),
+    ParamSpec('sample_rate_hz', 500.0, 'sample rate of ~/waveforms', 'Hz', 1.0, 5000.0),
+    ParamSpec('waveform_chunk_s', 0.05, 'duration of one ~/waveforms message', 's', 0.001, 1.0),
+    ParamSpec('publish_clock', True, 'publish /clock (epoch + t_sim) also at real_time_factor 1, '
+              'for use_sim_time consumers; always published at other factors. Set false when '
+              'several patients share a domain at 1x (only one node should own /clock)'),
+    ParamSpec('heart_rate_command_timeout_s', 5.0, 'simulation time after the last '
+              '~/heart_rate_command before the exercise rule takes over again', 's', 0.1, 3600.0),
+    ParamSpec('record', False, 'record ~/state, ~/beat, ~/events, ~/info to an MCAP bag '
+              '(true at start-up: record from the first sample)'),
+    ParamSpec('recording_dir', './recordings', 'directory for bags started by record or '
+              '~/start_recording'),
+    ParamSpec('console', False, 'print a one-line summary per beat on stdout'),
+    ParamSpec('parameters_file', '', 'model parameter YAML (empty: the shipped calibrated resting '
+              'set)', read_only=True),
+)
+SPECS = {s.name: s for s in PARAMETERS}
+
+
+def integers_to_doubles(parameters: list[Parameter]) -> list[Parameter]:
+    """Pre-set callback: accept ``met:=4`` for a DOUBLE parameter by converting it to 4.0."""
+    out = []
+    for p in parameters:
+        spec = SPECS.get(p.name)
+        if (spec is not None and spec.type == ParameterType.PARAMETER_DOUBLE
+                and p.type_ == Parameter.Type.INTEGER):
+            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        out.append(p)
+    return out

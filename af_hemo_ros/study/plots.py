@@ -1,0 +1,127 @@
+"""The study's figures as PNG (matplotlib, Agg canvas; no display needed).
+
+Fig 3 (``fig3_vci.png``): one panel per exercise grade, VCI of every variable, solid line at 1,
+dashed at 0.85 and 1.15. Marker = direction of change from rest: the LEFT half of the dot is the
+SHR direction and the RIGHT half the HHR direction, black = rises, white = falls. So: black dot =
+rises in both, white = falls in both, left black/right white = rises in SHR and falls in HHR
+(the paper's three cases), and left white/right black = falls in SHR and rises in HHR (the case
+the paper does not draw). Grey = no change from rest in one of the series (VCI undefined or 0).
+The axis fits the data within -3..4; VCIs beyond are drawn on its edge as a triangle with the
+value written beside.
+
+Fig 4 (``fig4_co_pvn.png``): mean CO and mean P_pvn against MET for SHR and HHR (error bars =
+the SD of the study tables), with their VCI_4, VCI_6, VCI_8 below.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from af_hemo_ros.study.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
+from af_hemo_ros.study.vci import (
+    FALL_BOTH, FALL_SHR_RISE_HHR, NO_CHANGE, RELEVANT_HIGH, RELEVANT_LOW, RISE_BOTH,
+    RISE_SHR_FALL_HHR, directions,
+)
+
+# direction -> (fillstyle, left/full face colour, right (alt) face colour)
+MARKER_STYLE = {
+    RISE_BOTH: ('full', 'black', 'black'),
+    FALL_BOTH: ('full', 'white', 'white'),
+    RISE_SHR_FALL_HHR: ('left', 'black', 'white'),
+    FALL_SHR_RISE_HHR: ('left', 'white', 'black'),
+    NO_CHANGE: ('full', '0.6', '0.6'),
+}
+
+VCI_AXIS_LIMITS = (-3.0, 4.0)
+"""Widest Fig 3 y range (the axis fits the data inside it); values outside are drawn at the edge
+as triangles labelled with their value."""
+
+
+def _save(fig: Figure, path) -> Path:
+    path = Path(path)
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _reference_lines(ax) -> None:
+    ax.axhline(1.0, color='black', lw=1.0)
+    for y in (RELEVANT_LOW, RELEVANT_HIGH):
+        ax.axhline(y, color='black', lw=0.8, ls='--')
+
+
+def fig3_vci(vci: dict, af: dict, path) -> Path:
+    """VCI of every variable per grade, markers by direction of change (module docstring)."""
+    dirs = directions(af)
+    finite = [v for k in RESULT_KEYS for v in vci[k].values() if v is not None and math.isfinite(v)]
+    lo = max(VCI_AXIS_LIMITS[0], min([0.5] + finite) - 0.2)
+    hi = min(VCI_AXIS_LIMITS[1], max([1.5] + finite) + 0.2)
+    fig = Figure(figsize=(11, 9), constrained_layout=True)
+    axes = fig.subplots(len(EXERCISE_GRADES), 1, sharex=True)
+    x = list(range(len(RESULT_KEYS)))
+    for ax, g in zip(axes, EXERCISE_GRADES):
+        _reference_lines(ax)
+        for i, k in enumerate(RESULT_KEYS):
+            v = vci[k][g]
+            fill, face, alt = MARKER_STYLE[dirs[k][g]]
+            if v is None or not math.isfinite(v):
+                ax.annotate('n/a', (i, 1.0), ha='center', va='bottom', fontsize=8, color='0.4')
+                continue
+            shown, marker = v, 'o'
+            if v > hi or v < lo:           # only beyond VCI_AXIS_LIMITS
+                shown = hi if v > hi else lo
+                marker = '^' if v > hi else 'v'
+                ax.annotate(f'{v:.2f}', (i, shown), xytext=(6, 0), textcoords='offset points',
+                            va='center', fontsize=8)
+            ax.plot([i], [shown], marker=marker, ms=10, ls='none', mec='black', mew=1.0,
+                    fillstyle=fill, mfc=face, mfcalt=alt)
+        ax.set_ylim(lo, hi)
+        ax.set_ylabel(f'VCI$_{g}$')
+        ax.set_title(f'{g} METs', loc='left', fontsize=10)
+        ax.grid(axis='x', color='0.9')
+    from matplotlib.lines import Line2D
+    legend_text = {RISE_BOTH: 'rises in SHR and HHR', FALL_BOTH: 'falls in SHR and HHR',
+                   RISE_SHR_FALL_HHR: 'rises in SHR, falls in HHR',
+                   FALL_SHR_RISE_HHR: 'falls in SHR, rises in HHR'}
+    handles = [Line2D([], [], marker='o', ms=9, ls='none', mec='black', fillstyle=MARKER_STYLE[d][0],
+                      mfc=MARKER_STYLE[d][1], mfcalt=MARKER_STYLE[d][2], label=t)
+               for d, t in legend_text.items()]
+    fig.legend(handles=handles, loc='outside lower center', fontsize=9, ncol=4, frameon=False,
+               title='marker: left half = SHR, right half = HHR; black = rises from rest, white = falls',
+               title_fontsize=9)
+    axes[-1].set_xticks(x)
+    axes[-1].set_xticklabels([BY_KEY[k].label for k in RESULT_KEYS], rotation=45, ha='right')
+    fig.suptitle('VCI = (q_ex - q_rest)_SHR / (q_ex - q_rest)_HHR;  lines at 0.85, 1, 1.15', fontsize=10)
+    return _save(fig, path)
+
+
+def fig4_co_pvn(vci: dict, af: dict, path) -> Path:
+    """Mean CO and P_pvn vs MET for SHR and HHR, and their VCIs."""
+    mets = [float(m) for m in MET_LEVELS]
+    grades = [float(g) for g in EXERCISE_GRADES]
+    fig = Figure(figsize=(10, 7), constrained_layout=True)
+    axes = fig.subplots(2, 2, sharex='col', gridspec_kw={'height_ratios': [2, 1]})
+    names = {'CO': 'CO', 'P_pvn': 'P_pvn'}
+    for col, key in enumerate(('CO', 'P_pvn')):
+        top, bottom = axes[0][col], axes[1][col]
+        for series, style in (('SHR', dict(color='tab:blue', marker='o')),
+                              ('HHR', dict(color='tab:red', marker='s'))):
+            means = [float(af[series][m][key]['mean']) for m in MET_LEVELS]
+            sds = [float(af[series][m][key]['sd']) for m in MET_LEVELS]
+            hrs = f'{series_hr_bpm(series, MET_LEVELS[0]):g}-{series_hr_bpm(series, MET_LEVELS[-1]):g} bpm'
+            top.errorbar(mets, means, yerr=sds, capsize=3, label=f'{series} ({hrs})', **style)
+        top.set_ylabel(f'{names[key]} [{BY_KEY[key].unit}]')
+        top.legend()
+        top.set_title(f'mean {names[key]} (± SD)', fontsize=10)
+        values = [vci[key][g] for g in EXERCISE_GRADES]
+        finite = [(x, v) for x, v in zip(grades, values) if v is not None and math.isfinite(v)]
+        _reference_lines(bottom)
+        if finite:
+            bottom.plot([x for x, _ in finite], [v for _, v in finite], 'ko-')
+        bottom.set_ylabel(f'VCI {names[key]}')
+        bottom.set_xlabel('exercise [METs]')
+        bottom.set_xticks(mets)
+    return _save(fig, path)

@@ -1,0 +1,316 @@
+"""Run configurations (one rhythm, MET level, mean heart rate) and run many of them on all cores.
+
+One run = build the parameter set at the MET level, start the simulator from its steady state,
+generate the RR series (warm-up + kept beats) with :mod:`af_hemo_ros.rhythm`, integrate with the
+model's ``run_beats`` fast path (in chunks, to report progress), drop the warm-up beats and
+summarize the rest with the model's ``summarize`` (16 variables, mean and SD), plus the
+half-split drift of every mean (convergence).
+
+Sinus runs: constant RR = 60/HR, active atria. AF runs: EMG RR series, passive atria
+(``Simulator(..., atria_active=False)``). AF runs with the same ``seed`` share the same
+standardized random sequence (pink z_n and exponential e_n, see rhythm.py): only the mapping to
+RR follows each run's mean rate (common random numbers), so differences between runs — which
+is what the VCI measures — are not blurred by different random draws.
+
+Parallel runs use worker processes that are fresh interpreters (``python -m
+af_hemo_ros.study.worker``, the safe equivalent of the 'spawn' start method for numba), fed one
+run at a time over a pipe; the model's kernels are compiled with numba ``cache=True`` so the
+workers load them from disk.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import selectors
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from af_hemo_ros.rhythm import DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
+from af_hemo_ros.study.statistics import half_split_drift, slice_beats
+
+DEFAULT_WARMUP_BEATS = 50
+PROGRESS_CHUNK_BEATS = 250
+STUDY_RTOL = 3e-4
+"""Integrator tolerance of the study commands. The model's default (1e-3) is tuned for real
+time; at 3e-4 the run means move by < 0.1 % and the VCIs by < 0.04 against rtol 3e-5 (measured
+on the SHR/HHR 1/4/8-MET runs, docs/study.md), for ~1.3x the cost."""
+STEADY_STATE_TOL = 1e-5       # relative change of the model's 5-beat window means (its floor)
+STEADY_STATE_MAX_BEATS = 400
+RHYTHMS = ('sinus', 'af')
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One configuration. ``overrides`` scale parameters after the MET adjustment: {name: factor}."""
+    name: str
+    rhythm: str               # 'sinus' or 'af'
+    met: float
+    hr_bpm: float
+    beats: int
+    warmup: int = DEFAULT_WARMUP_BEATS
+    seed: int = 1
+    overrides: tuple = ()     # ((parameter name, factor), ...)
+    rtol: float | None = None  # integrator tolerance; None = STUDY_RTOL
+
+    def check(self) -> None:
+        if self.rhythm not in RHYTHMS:
+            raise ValueError(f'rhythm must be one of {", ".join(RHYTHMS)}, got {self.rhythm!r}')
+        check_met(self.met)
+        check_hr(self.hr_bpm)
+        check_beats(self.beats)
+        if isinstance(self.warmup, bool) or not isinstance(self.warmup, int) or self.warmup < 0:
+            raise ValueError(f'warm-up must be a non-negative integer number of beats, got {self.warmup!r}')
+        check_seed(self.seed)
+        if self.rtol is not None:
+            check_rtol(self.rtol)
+
+
+@dataclass
+class RunResult:
+    spec: RunSpec
+    summary: dict
+    drift_pct: dict
+    wall_s: float
+    beats_simulated: int
+    mean_rr_s: float
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {'spec': asdict(self.spec), 'summary': self.summary, 'drift_pct': self.drift_pct,
+                'wall_s': self.wall_s, 'beats_simulated': self.beats_simulated,
+                'mean_rr_s': self.mean_rr_s, **self.extra}
+
+
+# --- argument checks shared by the commands (ValueError -> "af-hemo X: error: ...", exit 2) ----
+
+def _number(x, what: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f'{what} must be a number, got {x!r}') from None
+    if not math.isfinite(v):
+        raise ValueError(f'{what} must be finite, got {x!r}')
+    return v
+
+
+def check_met(met) -> float:
+    m = _number(met, 'MET')
+    if not 1.0 <= m <= 8.0:
+        raise ValueError(f'MET must be in [1, 8] (the range of the paper\'s Table 1), got {met!r}')
+    return m
+
+
+def check_hr(hr) -> float:
+    h = _number(hr, 'heart rate')
+    if not 0.0 < h <= 250.0:
+        raise ValueError(f'heart rate must be in (0, 250] bpm, got {hr!r}')
+    return h
+
+
+def check_beats(beats, minimum: int = 10) -> int:
+    if isinstance(beats, bool) or not isinstance(beats, (int, np.integer)) or beats < minimum:
+        raise ValueError(f'beats must be an integer >= {minimum}, got {beats!r}')
+    return int(beats)
+
+
+def check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f'seed must be a non-negative integer, got {seed!r}')
+    return int(seed)
+
+
+def check_rtol(rtol) -> float:
+    r = _number(rtol, 'rtol')
+    if not 1e-8 <= r <= 1e-3:
+        raise ValueError(f'rtol must be in [1e-8, 1e-3], got {rtol!r}')
+    return r
+
+
+def check_jobs(jobs) -> int:
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise ValueError(f'jobs must be a positive integer, got {jobs!r}')
+    return int(jobs)
+
+
+def add_solver_argument(parser) -> None:
+    parser.add_argument('--rtol', type=float, default=None,
+                        help=f'relative tolerance of the adaptive integrator (default {STUDY_RTOL:g})')
+
+
+def default_jobs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# --- one run -------------------------------------------------------------------------------
+
+def rr_series_for(spec: RunSpec) -> np.ndarray:
+    """The RR intervals [s] of a run, warm-up included."""
+    n = spec.warmup + spec.beats
+    if spec.rhythm == 'sinus':
+        return PacedRhythm().rr_series(spec.hr_bpm, n)       # constant RR (the paper's SR check)
+    # one FFT block = the whole run, so the Gaussian part is exactly standardized over it
+    block = max(n, 16)
+    return AFRhythm(seed=spec.seed, block_beats=block,
+                    overlap_beats=min(DEFAULT_OVERLAP_BEATS, block // 2)).rr_series(spec.hr_bpm, n)
+
+
+def build_parameters(spec: RunSpec, base=None):
+    from af_hemo_ros.model import default_parameters, parameters_at_met
+    p = parameters_at_met(default_parameters() if base is None else base, spec.met)
+    if spec.overrides:
+        p = p.replace(**{name: getattr(p, name) * float(f) for name, f in spec.overrides})
+    return p
+
+
+def run_one(spec: RunSpec, progress=None, base=None) -> RunResult:
+    """Simulate one configuration. ``progress(n_beats_done_since_last_call)`` is optional."""
+    from af_hemo_ros.model import Simulator
+    from af_hemo_ros.model.metrics import summarize
+
+    spec.check()
+    t0 = time.perf_counter()
+    params = build_parameters(spec, base)
+    rr = rr_series_for(spec)
+    rtol = STUDY_RTOL if spec.rtol is None else spec.rtol
+    sim = Simulator(params, atria_active=(spec.rhythm == 'sinus'), rtol=rtol)
+    # Start at the periodic solution for constant RR at the run's mean rate, so a short warm-up
+    # suffices. Should the steady-state search not settle within STEADY_STATE_MAX_BEATS (it
+    # then leaves the initial state), we run that many constant-RR beats ourselves and go on
+    # from there (recorded as steady_state_beats = -1).
+    try:
+        steady_beats = sim.reset_to_steady_state(rr_s=60.0 / spec.hr_bpm, tol=STEADY_STATE_TOL,
+                                                 max_beats=STEADY_STATE_MAX_BEATS)
+    except RuntimeError:
+        sim.run_beats(np.full(STEADY_STATE_MAX_BEATS, 60.0 / spec.hr_bpm))
+        steady_beats = -1
+    chunks = []
+    for start in range(0, rr.size, PROGRESS_CHUNK_BEATS):
+        part = rr[start:start + PROGRESS_CHUNK_BEATS]
+        chunks.append(sim.run_beats(part))
+        if progress is not None:
+            progress(part.size)
+    metrics = _concatenate(chunks)
+    kept = slice_beats(metrics, spec.warmup, None)
+    summary = summarize(kept)
+    drift = half_split_drift(kept, summarize)
+    rr_kept = rr[spec.warmup:]
+    half = rr_kept.size // 2
+    rr_drift = 100.0 * (rr_kept[half:].mean() - rr_kept[:half].mean()) / rr_kept.mean()
+    return RunResult(spec, summary, drift, time.perf_counter() - t0, int(rr.size),
+                     float(np.mean(rr_kept)),
+                     extra={'rr_drift_pct': float(rr_drift), 'steady_state_beats': int(steady_beats)})
+
+
+def _concatenate(chunks):
+    if isinstance(chunks[0], dict):
+        return {k: np.concatenate([np.asarray(c[k]) for c in chunks]) for k in chunks[0]}
+    return np.concatenate(chunks)
+
+
+# --- many runs -----------------------------------------------------------------------------
+
+def spec_from_json(d: dict) -> RunSpec:
+    d = dict(d)
+    d['overrides'] = tuple((str(n), float(f)) for n, f in d.get('overrides', ()))
+    return RunSpec(**d)
+
+
+def result_from_json(d: dict) -> RunResult:
+    known = {'spec', 'summary', 'drift_pct', 'wall_s', 'beats_simulated', 'mean_rr_s'}
+    return RunResult(spec_from_json(d['spec']), d['summary'], d['drift_pct'], d['wall_s'],
+                     d['beats_simulated'], d['mean_rr_s'], extra={k: v for k, v in d.items() if k not in known})
+
+
+class RunFailed(RuntimeError):
+    """A run failed inside a worker process (message = the worker's exception)."""
+
+
+def run_many(specs: list[RunSpec], jobs: int, progress_bar=None) -> list[RunResult]:
+    """Run all specs, longest simulated time first (load balance); results in spec order.
+
+    jobs = 1 runs in this process. Otherwise ``jobs`` worker processes (fresh interpreters
+    running af_hemo_ros.study.worker, so numba starts clean and no multiprocessing helper
+    process outlives the call) take one run at a time; all are stopped before returning.
+    ``progress_bar.update(n_beats)`` is called as beats complete.
+    """
+    for s in specs:
+        s.check()
+    order = sorted(range(len(specs)), key=lambda i: -(specs[i].warmup + specs[i].beats) / specs[i].hr_bpm)
+    results: list[RunResult | None] = [None] * len(specs)
+    update = progress_bar.update if progress_bar is not None else (lambda n: None)
+    if jobs <= 1 or len(specs) == 1:
+        for i in order:
+            results[i] = run_one(specs[i], progress=update)
+        return results
+
+    todo = list(order)
+    workers = []
+    pending_text: dict[int, bytes] = {}
+    sel = selectors.DefaultSelector()
+    try:
+        for _ in range(min(jobs, len(specs))):
+            proc = subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.study.worker'],
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+            workers.append(proc)
+            pending_text[proc.pid] = b''
+            sel.register(proc.stdout, selectors.EVENT_READ, proc)
+        busy: dict = {}
+
+        def dispatch(proc) -> None:
+            if todo:
+                i = todo.pop(0)
+                busy[proc.pid] = i
+                proc.stdin.write((json.dumps(asdict(specs[i])) + '\n').encode())
+                proc.stdin.flush()
+
+        def handle(proc, msg: dict) -> None:
+            if 'progress' in msg:
+                update(msg['progress'])
+            elif 'error' in msg:
+                raise RunFailed(f'run {specs[busy[proc.pid]].name!r} failed: {msg["error"]}')
+            else:
+                results[busy.pop(proc.pid)] = result_from_json(msg['result'])
+                dispatch(proc)
+
+        for proc in workers:
+            dispatch(proc)
+        while busy:
+            for key, _ in sel.select(timeout=1.0):
+                proc = key.data
+                # raw reads + our own line splitting: a buffered readline could keep a complete
+                # message in its buffer where the selector no longer sees it
+                chunk = os.read(proc.stdout.fileno(), 65536)
+                if not chunk:
+                    if proc.pid in busy:
+                        raise RunFailed(f'worker process {proc.pid} exited (status {proc.wait()}) '
+                                        f'during run {specs[busy[proc.pid]].name!r}')
+                    sel.unregister(proc.stdout)
+                    continue
+                data = pending_text[proc.pid] + chunk
+                *lines, pending_text[proc.pid] = data.split(b'\n')
+                for line in lines:
+                    if line.strip():
+                        handle(proc, json.loads(line))
+    finally:
+        sel.close()
+        for proc in workers:
+            try:
+                proc.stdin.close()
+            except OSError:
+                pass
+        for proc in workers:
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            proc.stdout.close()
+    return results

@@ -1,0 +1,217 @@
+#!/usr/bin/env python3
+"""Speed and accuracy of the compiled model core (issue 3).
+
+Prints
+  (a) the real-time factor of one patient at 70 bpm (sinus rhythm, constant RR) over BEATS beats
+      with the default integrator (numba-compiled Rosenbrock RODAS4, adaptive steps),
+  (b) the same work done by scipy.integrate.solve_ivp (LSODA, rtol 1e-6) on the same right-hand
+      side written in plain Python (fewer beats, scaled per simulated second), and the ratio,
+  (c) the largest relative deviation of any per-beat metric of the fast path from a much
+      smaller-step reference (fixed-step RK4, dt = 1e-5 s) over the same beats,
+and ends with one line: realtime_factor=<x> speedup_vs_scipy=<y> max_rel_error=<z>
+
+Timings are medians of REPEATS runs, measured both as CPU time of this process (what one core
+delivers; used for the figures in the last line, robust when the machine is shared) and as wall
+clock (also printed, with the load average).
+Usage: benchmarks/bench_model.py [--beats N] [--scipy-beats M] [--repeats R]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from af_hemo_ros.model import METRIC_NAMES, Simulator, default_parameters
+from af_hemo_ros.model.circulation import N_STATE, pack_parameters, rhs
+from af_hemo_ros.model.heart import atrial_timing, ventricular_timing
+
+RR_70 = 60.0 / 70.0
+
+
+# ------------------------------------------------------------------ plain-Python right-hand side
+def python_rhs(t, y, p, t_start, rr, pw_prev):
+    """The 22-state K&S right-hand side in plain Python (same equations as circulation.rhs)."""
+    T_vcp, T_vrp = ventricular_timing(rr, p.T_vcp_1s, p.T_vrp_1s, p.timing_exponent)
+    tb = t - t_start
+    if tb < T_vcp:
+        ev = 0.5 * (1 - math.cos(math.pi * tb / T_vcp))
+    elif tb < T_vcp + T_vrp:
+        ev = 0.5 * (1 + math.cos(math.pi * (tb - T_vcp) / T_vrp))
+    else:
+        ev = 0.0
+    onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent)
+    ea = 0.0
+    for on, w in ((t_start + onset, width), pw_prev):
+        if w > 0 and on <= t < on + w:
+            ea += 0.5 * (1 - math.cos(2 * math.pi * (t - on) / w))
+    E = (p.E_la_min + (p.E_la_max - p.E_la_min) * ea, p.E_lv_min + (p.E_lv_max - p.E_lv_min) * ev,
+         p.E_ra_min + (p.E_ra_max - p.E_ra_min) * ea, p.E_rv_min + (p.E_rv_max - p.E_rv_min) * ev)
+    V0 = (p.V0_la, p.V0_lv, p.V0_ra, p.V0_rv)
+    p_la, p_lv, p_ra, p_rv = (p.p0 + E[i] * (y[i] - V0[i]) for i in range(4))
+    p_sas, p_sat, p_svn, p_pas, p_pat, p_pvn = y[4:10]
+    Q_sas, Q_sat, Q_pas, Q_pat = y[10:14]
+    ar_den = (1 - math.cos(math.radians(p.theta_max_healthy_deg))) ** 2
+    th_min = math.radians(p.theta_min_deg)
+    dy = [0.0] * N_STATE
+    q = []
+    valves = (('mi', p_la - p_lv, p.CQ_mi, p.K_v_mi, p.theta_max_mi_deg),
+              ('ao', p_lv - p_sas, p.CQ_ao, p.K_v_ao, p.theta_max_ao_deg),
+              ('ti', p_ra - p_rv, p.CQ_ti, p.K_v_ti, p.theta_max_ti_deg),
+              ('po', p_rv - p_pas, p.CQ_po, p.K_v_po, p.theta_max_po_deg))
+    for k, (_name, dp, CQ, K_v, th_max_deg) in enumerate(valves):
+        th, om = y[14 + k], y[18 + k]
+        ar = (1 - math.cos(th)) ** 2 / ar_den
+        flow = math.copysign(CQ * ar * math.sqrt(abs(dp)), dp)
+        F = (p.K_p * dp * math.cos(th) - p.K_f * om + p.K_b * flow * math.cos(th)
+             - (K_v * flow * math.sin(2 * th) if flow > 0 else 0.0))
+        gate = (F > 0 and th < math.radians(th_max_deg)) or (F < 0 and th > th_min)
+        dy[14 + k] = om
+        dy[18 + k] = F if gate else 0.0
+        q.append(flow)
+    Q_mi, Q_ao, Q_ti, Q_po = q
+    Q_svn = (p_svn - p_ra) / p.R_svn
+    Q_pvn = (p_pvn - p_la) / p.R_pvn
+    dy[0] = Q_pvn - Q_mi
+    dy[1] = Q_mi - Q_ao
+    dy[2] = Q_svn - Q_ti
+    dy[3] = Q_ti - Q_po
+    dy[4] = (Q_ao - Q_sas) / p.C_sas
+    dy[5] = (Q_sas - Q_sat) / p.C_sat
+    dy[6] = (Q_sat - Q_svn) / p.C_svn
+    dy[7] = (Q_po - Q_pas) / p.C_pas
+    dy[8] = (Q_pas - Q_pat) / p.C_pat
+    dy[9] = (Q_pat - Q_pvn) / p.C_pvn
+    dy[10] = (p_sas - p_sat - p.R_sas * Q_sas) / p.L_sas
+    dy[11] = (p_sat - p_svn - (p.R_sat + p.R_sar + p.R_scp) * Q_sat) / p.L_sat
+    dy[12] = (p_pas - p_pat - p.R_pas * Q_pas) / p.L_pas
+    dy[13] = (p_pat - p_pvn - (p.R_pat + p.R_par + p.R_pcp) * Q_pat) / p.L_pat
+    return dy
+
+
+def scipy_beats(p, y0, n_beats, rr):
+    """Integrate n_beats with solve_ivp(LSODA, rtol 1e-6), stopping at every leaflet stop
+    (theta reaching theta_min/theta_max) to reset omega, as the compiled core does."""
+    y = np.array(y0, dtype=float)
+    th_min = math.radians(p.theta_min_deg)
+    th_max = [math.radians(getattr(p, f'theta_max_{v}_deg')) for v in ('mi', 'ao', 'ti', 'po')]
+    pw_prev = (-1e9, 0.0)
+    t = 0.0
+    n_rhs = 0
+
+    def make_events():
+        evs = []
+        for k in range(4):
+            for limit in (th_min, th_max[k]):
+                def ev(_t, yy, *_args, k=k, limit=limit):
+                    return yy[14 + k] - limit
+                ev.terminal = True
+                evs.append(ev)
+        return evs
+
+    events = make_events()
+    for _ in range(n_beats):
+        t_end = t + rr
+        tc = t
+        while tc < t_end - 1e-12:
+            active = []
+            for k in range(4):   # only watch stops the leaflet is away from
+                for j, limit in enumerate((th_min, th_max[k])):
+                    if abs(y[14 + k] - limit) > 1e-9:
+                        active.append(events[2 * k + j])
+            sol = solve_ivp(python_rhs, (tc, t_end), y, method='LSODA', rtol=1e-6, atol=1e-6,
+                            args=(p, t, rr, pw_prev), events=active)
+            n_rhs += sol.nfev
+            y = sol.y[:, -1].copy()
+            tc = sol.t[-1]
+            for k in range(4):
+                if y[14 + k] <= th_min + 1e-9:
+                    y[14 + k], y[18 + k] = th_min, 0.0
+                elif y[14 + k] >= th_max[k] - 1e-9:
+                    y[14 + k], y[18 + k] = th_max[k], 0.0
+        onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent)
+        pw_prev = (t + onset, width)
+        t = t_end
+    return y, n_rhs
+
+
+def check_same_rhs(p, y):
+    """The plain-Python RHS equals the compiled one (at a point in diastole, no atrial wave)."""
+    rr = RR_70
+    t = 0.6
+    f_py = np.array(python_rhs(t, y, p, 0.0, rr, (-1e9, 0.0)))
+    T_vcp, T_vrp = ventricular_timing(rr, p.T_vcp_1s, p.T_vrp_1s, p.timing_exponent)
+    from af_hemo_ros.model.heart import ventricular_activation
+    ev = ventricular_activation(t, T_vcp, T_vrp)[0]
+    E = np.array([p.E_la_min, p.E_lv_min + (p.E_lv_max - p.E_lv_min) * ev, p.E_ra_min,
+                  p.E_rv_min + (p.E_rv_max - p.E_rv_min) * ev])
+    f_nb = np.empty(N_STATE)
+    rhs(y, E, pack_parameters(p), f_nb)
+    return float(np.max(np.abs(f_py - f_nb) / (1 + np.abs(f_nb))))
+
+
+# ------------------------------------------------------------------ main
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--beats', type=int, default=300)
+    ap.add_argument('--scipy-beats', type=int, default=3)
+    ap.add_argument('--repeats', type=int, default=5)
+    args = ap.parse_args()
+    if args.beats < 200 or args.scipy_beats < 1 or args.repeats < 1:
+        ap.error('--beats must be >= 200, --scipy-beats and --repeats >= 1')
+
+    p = default_parameters()
+    start = Simulator(p, atria_active=True)
+    start.reset_to_steady_state(RR_70)
+    y_ss = start.state
+
+    # (a) compiled fast path
+    Simulator(p).run_beats([RR_70] * 2)          # load the compiled kernel from cache
+    cpu, wall = [], []
+    for _ in range(args.repeats):
+        sim = Simulator(p, atria_active=True, initial_state=y_ss)
+        c0, w0 = time.process_time(), time.perf_counter()
+        sim.run_beats(np.full(args.beats, RR_70))
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    t_fast = statistics.median(cpu)
+    sim_seconds = args.beats * RR_70
+    rt_factor = sim_seconds / t_fast
+    print(f'(a) compiled core (rodas4, rtol {sim._opts[2]:g}): {args.beats} beats = {sim_seconds:.1f} s '
+          f'simulated in {t_fast * 1e3:.1f} ms CPU (median of {args.repeats}) -> {rt_factor:.0f}x real '
+          f'time on one core; wall clock {statistics.median(wall) * 1e3:.1f} ms -> '
+          f'{sim_seconds / statistics.median(wall):.0f}x (load average {os.getloadavg()[0]:.1f})')
+
+    # (b) scipy LSODA on the plain-Python RHS
+    diff = check_same_rhs(p, y_ss)
+    print(f'    plain-Python RHS vs compiled RHS: max relative difference {diff:.1e}')
+    c0 = time.process_time()
+    _, n_rhs = scipy_beats(p, y_ss, args.scipy_beats, RR_70)
+    t_scipy = time.process_time() - c0
+    scipy_rt = args.scipy_beats * RR_70 / t_scipy
+    speedup = rt_factor / scipy_rt
+    print(f'(b) scipy solve_ivp LSODA rtol 1e-6, plain-Python RHS: {args.scipy_beats} beats in '
+          f'{t_scipy:.2f} s CPU ({n_rhs} RHS calls) -> {scipy_rt:.2f}x real time; compiled core is '
+          f'{speedup:.0f}x faster')
+
+    # (c) accuracy against a much smaller step
+    n_cmp = 10
+    fast = Simulator(p, atria_active=True, initial_state=y_ss).run_beats([RR_70] * n_cmp)
+    ref = Simulator(p, atria_active=True, initial_state=y_ss, method='rk4', dt_s=1e-5).run_beats(
+        [RR_70] * n_cmp)
+    names = [n for n in METRIC_NAMES if n not in ('beat_index', 't_start_s', 'rr_s', 'heart_rate_bpm')]
+    rel = {n: float(np.max(np.abs(fast[n] / ref[n] - 1.0))) for n in names}
+    worst = max(rel, key=rel.get)
+    print(f'(c) per-beat metrics vs RK4 dt = 1e-5 s over {n_cmp} beats: max relative error '
+          f'{rel[worst]:.2e} ({worst}); ' + ', '.join(f'{n} {rel[n]:.1e}' for n in
+                                                       ('sv', 'p_lved', 'p_sas_syst', 'tti_min', 'sw_min')))
+    print(f'realtime_factor={rt_factor:.0f} speedup_vs_scipy={speedup:.0f} max_rel_error={rel[worst]:.2e}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,349 @@
+"""The virtual_patient node in-process: topics, rates, parameters, services, commands, /clock.
+
+All nodes share one rclpy Context and executor (ros_helpers.RosHarness) on the test domain;
+patients run faster than real time so the module stays fast.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, PatientInfo, WaveformChunk
+from af_hemo_msgs.srv import SetExercise, SetHeartRate, StartRecording
+from af_hemo_ros.model import NumericalInstabilityError, Simulator, exercise_heart_rate
+from af_hemo_ros.ros.node import VirtualPatientNode
+from ros_helpers import LATCHED, RosHarness, stamp_ns
+
+NS = 1_000_000_000
+_counter = iter(range(1000))
+
+
+@pytest.fixture(scope='module')
+def ros():
+    with RosHarness() as harness:
+        yield harness
+
+
+@pytest.fixture
+def patient(ros):
+    """Factory: start a patient in a fresh namespace; it is destroyed after the test."""
+    started = []
+
+    def start(simulator_factory=Simulator, **params):
+        params.setdefault('real_time_factor', 20.0)
+        ns = f'/p{next(_counter)}'
+        node = VirtualPatientNode(context=ros.context, namespace=ns, simulator_factory=simulator_factory,
+                                  parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        ros.add(node)
+        started.append(node)
+        return node, f'{ns}/virtual_patient'
+
+    yield start
+    for node in started:
+        ros.remove(node)
+
+
+def wait_beats(ros, log, n, timeout_s=15.0):
+    start = len(log)
+    assert ros.spin_until(lambda: len(log) >= start + n, timeout_s), f'fewer than {n} beats'
+    return log.messages[start:]
+
+
+def test_topics_and_services_have_the_documented_types(ros, patient):
+    node, name = patient()
+    expected = {f'{name}/state': 'af_hemo_msgs/msg/HemodynamicState',
+                f'{name}/waveforms': 'af_hemo_msgs/msg/WaveformChunk',
+                f'{name}/beat': 'af_hemo_msgs/msg/BeatMetrics',
+                f'{name}/info': 'af_hemo_msgs/msg/PatientInfo',
+                f'{name}/events': 'af_hemo_msgs/msg/PatientEvent',
+                f'{name}/heart_rate_command': 'std_msgs/msg/Float64',
+                '/clock': 'rosgraph_msgs/msg/Clock'}
+    types = ros.wait_for_topics(expected)
+    for topic, type_name in expected.items():
+        assert types.get(topic) == [type_name], topic
+    expected_services = {f'{name}/set_exercise': 'af_hemo_msgs/srv/SetExercise',
+                         f'{name}/set_heart_rate': 'af_hemo_msgs/srv/SetHeartRate',
+                         f'{name}/reset': 'std_srvs/srv/Trigger',
+                         f'{name}/start_recording': 'af_hemo_msgs/srv/StartRecording',
+                         f'{name}/stop_recording': 'std_srvs/srv/Trigger'}
+    services = lambda: dict(ros.probe.get_service_names_and_types())  # noqa: E731
+    assert ros.spin_until(lambda: set(expected_services) <= set(services()), 5)
+    for srv, type_name in expected_services.items():
+        assert services()[srv] == [type_name], srv
+
+
+def test_stream_rates_stamps_and_latched_info(ros, patient):
+    node, name = patient(real_time_factor=10.0)
+    states = ros.subscribe(HemodynamicState, f'{name}/state')
+    chunks = ros.subscribe(WaveformChunk, f'{name}/waveforms')
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    assert ros.spin_until(lambda: len(states) >= 400 and len(beats) >= 3, 15)
+    idx = np.array([m.sample_index for m in states])
+    stamps = np.array([stamp_ns(m) for m in states])
+    assert np.all(np.diff(idx) == 1)                                 # nothing lost or repeated
+    assert np.all(np.diff(stamps) == 10_000_000)                     # exactly 100 Hz of sim time
+    assert np.all(stamps == node.epoch_ns + idx * 10_000_000)        # stamp = epoch + t_sim
+    assert [m.t_sim_s for m in states[:3]] == pytest.approx(idx[:3] / 100.0)
+    # waveforms: 500 Hz, 50 ms chunks, contiguous
+    firsts = [c.first_sample_index for c in chunks]
+    assert all(len(c.p_lv) == 25 and c.sample_rate_hz == 500.0 for c in chunks)
+    assert np.all(np.diff(firsts) == 25)
+    assert stamp_ns(chunks[0]) == node.epoch_ns + firsts[0] * 2_000_000
+    # beats stamped at their end
+    for b in beats:
+        assert abs(stamp_ns(b) - (node.epoch_ns + round((b.t_start_s + b.rr_s) * NS))) < 1000
+        assert b.rhythm == 'af' and b.met == 1.0 and math.isfinite(b.co) and b.sv > 0
+    # a late subscriber still gets the latched info
+    infos = ros.subscribe(PatientInfo, f'{name}/info', LATCHED)
+    assert ros.spin_until(lambda: len(infos) >= 1, 5)
+    info = infos[-1]
+    assert info.state_rate_hz == 100.0 and info.sample_rate_hz == 500.0
+    assert info.real_time_factor == 10.0 and info.rhythm == 'af'
+    assert 'p_lv' in info.signal_names and info.signal_units[info.signal_names.index('p_lv')] == 'mmHg'
+    assert len(info.parameter_names) == len(info.parameter_values) == len(info.parameter_units) > 40
+    assert info.parameter_units[info.parameter_names.index('C_sas')] == 'ml/mmHg'
+    assert stamp_ns(info.epoch) == node.epoch_ns
+
+
+def test_rates_are_configurable_and_change_at_a_beat_boundary(ros, patient):
+    node, name = patient(state_rate_hz=50, sample_rate_hz=200.0, waveform_chunk_s=0.1)
+    states = ros.subscribe(HemodynamicState, f'{name}/state')
+    chunks = ros.subscribe(WaveformChunk, f'{name}/waveforms')
+    assert ros.spin_until(lambda: len(states) >= 60 and len(chunks) >= 5, 10)
+    assert np.all(np.diff([stamp_ns(m) for m in states]) == 20_000_000)
+    assert all(len(c.p_lv) == 20 and c.sample_rate_hz == 200.0 for c in chunks)
+    assert all(r.successful for r in ros.set_parameters(name, sample_rate_hz=500.0, state_rate_hz=100.0))
+    n = len(states)
+    assert ros.spin_until(lambda: len(states) >= n + 300, 10)
+    stamps = np.array([stamp_ns(m) for m in states])
+    steps = np.diff(stamps)
+    assert set(steps.tolist()) <= {10_000_000, 20_000_000}          # only the two grids
+    switch = int(np.flatnonzero(steps == 10_000_000)[0])
+    assert np.all(steps[switch:] == 10_000_000)                      # one switch, at a beat start
+    first_new = states[switch + 1]
+    assert first_new.beat_index != states[switch].beat_index and first_new.t_in_beat_s < 0.01
+    assert [m.sample_index for m in states[switch + 1:switch + 4]] == [
+        round(m.t_sim_s * 100) for m in states[switch + 1:switch + 4]]
+    assert chunks[-1].sample_rate_hz == 500.0 and len(chunks[-1].p_lv) == 50
+
+
+def test_set_exercise_raises_heart_rate_and_output(ros, patient):
+    node, name = patient(rhythm='paced')
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    rest = wait_beats(ros, beats, 4)
+    response = ros.call(SetExercise, f'{name}/set_exercise', SetExercise.Request(met=4.0, ramp_s=0.0))
+    assert response.success, response.message
+    after = wait_beats(ros, beats, 6)[2:]                   # the beat in progress keeps MET 1
+    assert all(b.met == 4.0 for b in after)
+    assert np.mean([b.heart_rate_bpm for b in after]) == pytest.approx(exercise_heart_rate(70.0, 4.0))
+    assert np.mean([b.heart_rate_bpm for b in rest]) == pytest.approx(70.0)
+    assert np.mean([b.co for b in after]) > np.mean([b.co for b in rest])
+    assert ros.get_parameters(name, 'met') == {'met': 4.0}
+    assert ros.spin_until(lambda: any(e.kind == 'met' for e in events), 5)
+    event = next(e for e in events if e.kind == 'met')
+    assert event.value == 4.0 and event.name == '~/set_exercise'
+
+
+def test_set_heart_rate_ramps_linearly(ros, patient):
+    node, name = patient(rhythm='paced', real_time_factor=40.0)
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    wait_beats(ros, beats, 2)
+    response = ros.call(SetHeartRate, f'{name}/set_heart_rate',
+                        SetHeartRate.Request(heart_rate_bpm=100.0, ramp_s=10.0, hold=False))
+    assert response.success and response.mean_heart_rate_bpm == pytest.approx(100.0)
+    t0 = node.sim_time_ns() / NS
+    ramp = wait_beats(ros, beats, 22)
+    targets = [b.mean_heart_rate_bpm for b in ramp]
+    assert np.all(np.diff(targets) >= 0) and targets[-1] == pytest.approx(100.0)
+    for b in ramp:      # each beat's target is the ramp's value at the beat start
+        expected = 70.0 + 30.0 * min(max((b.t_start_s - t0) / 10.0, 0.0), 1.0)
+        assert b.mean_heart_rate_bpm == pytest.approx(expected, abs=0.01 * 30)
+    assert any(75.0 < t < 95.0 for t in targets)                     # really went through the middle
+    assert ros.get_parameters(name, 'resting_heart_rate_bpm') == {'resting_heart_rate_bpm': 100.0}
+
+
+def test_parameters_change_targets_and_integers_are_accepted(ros, patient):
+    node, name = patient(rhythm='paced')
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    results = ros.set_parameters(name, met=6, resting_heart_rate_bpm=80)      # integers
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert ros.get_parameters(name, 'met', 'resting_heart_rate_bpm') == {
+        'met': 6.0, 'resting_heart_rate_bpm': 80.0}
+    b = wait_beats(ros, beats, 3)[-1]
+    assert b.met == 6.0 and b.mean_heart_rate_bpm == pytest.approx(exercise_heart_rate(80.0, 6.0))
+    results = ros.set_parameters(name, rhythm='sinus', seed=7)
+    assert all(r.successful for r in results)
+    assert ros.spin_until(lambda: beats[-1].rhythm == 'sinus', 10)
+
+
+INVALID_PARAMETERS = [
+    {'met': -3.0}, {'met': math.nan}, {'met': 9.0}, {'resting_heart_rate_bpm': 0.0},
+    {'state_rate_hz': 0.0}, {'rhythm': 'foo'}, {'sample_rate_hz': 450.0},
+    {'state_rate_hz': 30.0}, {'real_time_factor': 0.0}, {'met': 'four'}, {'seed': -1},
+]
+
+
+def test_invalid_parameters_are_rejected_and_change_nothing(ros, patient):
+    node, name = patient()
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    names = ['met', 'resting_heart_rate_bpm', 'state_rate_hz', 'sample_rate_hz', 'rhythm',
+             'real_time_factor']
+    before = ros.get_parameters(name, *names)
+    for values in INVALID_PARAMETERS:
+        results = ros.set_parameters(name, **values)
+        assert not any(r.successful for r in results), values
+        assert all(r.reason for r in results), values
+    ros.spin_for(0.2)
+    assert ros.get_parameters(name, *names) == before
+    assert len(events) == 0
+    assert node.stream.state_decimation == 5 and node.setpoints.final().met == 1.0
+
+
+def test_invalid_service_requests_are_rejected_and_change_nothing(ros, patient):
+    node, name = patient()
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    for req in (SetExercise.Request(met=-3.0), SetExercise.Request(met=math.nan),
+                SetExercise.Request(met=4.0, ramp_s=-1.0), SetExercise.Request(met=4.0, ramp_s=math.inf)):
+        response = ros.call(SetExercise, f'{name}/set_exercise', req)
+        assert not response.success and response.message
+    for req in (SetHeartRate.Request(heart_rate_bpm=0.0), SetHeartRate.Request(heart_rate_bpm=math.nan),
+                SetHeartRate.Request(heart_rate_bpm=300.0)):
+        response = ros.call(SetHeartRate, f'{name}/set_heart_rate', req)
+        assert not response.success and response.message
+    ros.spin_for(0.2)
+    assert len(events) == 0
+    final = node.setpoints.final()
+    assert (final.met, final.resting_heart_rate_bpm) == (1.0, 70.0)
+    assert ros.get_parameters(name, 'met', 'resting_heart_rate_bpm') == {
+        'met': 1.0, 'resting_heart_rate_bpm': 70.0}
+
+
+def test_heart_rate_command_overrides_until_timeout(ros, patient):
+    node, name = patient(rhythm='paced', real_time_factor=20.0, heart_rate_command_timeout_s=2.0)
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    command = ros.publisher(Float64, f'{name}/heart_rate_command')
+    assert ros.spin_until(lambda: command.get_subscription_count() > 0, 5)
+    wait_beats(ros, beats, 1)                                  # subscriptions matched
+    for bad in (math.nan, 0.0, -5.0, 300.0):                   # ignored
+        command.publish(Float64(data=bad))
+    ros.spin_for(0.1)
+    assert not node.setpoints.command_active and len(events) == 0
+    # command 110 bpm for ~4 s of sim time
+    t_end = node.sim_time_ns() + 4 * NS
+    while node.sim_time_ns() < t_end:
+        command.publish(Float64(data=110.0))
+        ros.spin_for(0.02)
+    commanded = [b for b in beats if b.mean_heart_rate_bpm == 110.0]
+    assert len(commanded) >= 3 and all(b.heart_rate_bpm == pytest.approx(110.0) for b in commanded)
+    # stop commanding: after 2 s of sim time the exercise rule (70 bpm) is back
+    assert ros.spin_until(lambda: len(events) >= 2 and beats[-1].mean_heart_rate_bpm == 70.0, 10)
+    kinds = [(e.kind, e.new_value) for e in events]
+    assert kinds[0] == ('heart_rate_command', '110') and kinds[1] == ('heart_rate_command', 'timeout')
+    gap = (stamp_ns(events[1]) - stamp_ns(events[0])) / NS
+    assert gap > 2.0
+
+
+def test_use_sim_time_node_follows_clock_at_real_time_factor(ros, patient):
+    node, name = patient(real_time_factor=10.0)
+    listener = ros.add(ros_node_with_sim_time(ros))
+    clocks = ros.subscribe(Clock, '/clock')
+    assert ros.spin_until(lambda: len(clocks) > 5 and listener.get_clock().now().nanoseconds > 0, 10)
+    sim0, wall0 = listener.get_clock().now().nanoseconds, time.monotonic()
+    ros.spin_for(1.0)
+    sim1, wall1 = listener.get_clock().now().nanoseconds, time.monotonic()
+    speed = (sim1 - sim0) / NS / (wall1 - wall0)
+    assert 7.0 < speed < 13.0, speed           # ~10x (tolerant: shared 2-core machine)
+    # /clock is the patient's stamp clock, epoch + t_sim (the last one received may be a few
+    # ticks old on a busy machine)
+    assert 0 <= node.epoch_ns + node.sim_time_ns() - stamp_ns(clocks[-1].clock) < 5 * NS
+    # changing real_time_factor re-anchors without a jump in sim time
+    states = ros.subscribe(HemodynamicState, f'{name}/state')
+    ros.spin_until(lambda: len(states) > 20, 5)
+    assert all(r.successful for r in ros.set_parameters(name, real_time_factor=2.0))
+    ros.spin_for(0.5)
+    idx = np.array([m.sample_index for m in states])
+    assert np.all(np.diff(idx) == 1)
+    stamps = [stamp_ns(c.clock) for c in clocks]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:]))
+
+
+def ros_node_with_sim_time(ros):
+    import rclpy
+    return rclpy.create_node('sim_time_listener', context=ros.context,
+                             parameter_overrides=[Parameter('use_sim_time', value=True)])
+
+
+class InjectedFailure(Simulator):
+    """Fails the 4th beat it is asked for (counting across instances)."""
+
+    calls = 0
+
+    def step_beat(self, rr_s, sample_rate_hz=None):
+        InjectedFailure.calls += 1
+        if InjectedFailure.calls == 4:
+            raise NumericalInstabilityError('injected instability', self.beat_index, self.t)
+        return super().step_beat(rr_s, sample_rate_hz)
+
+
+def test_numerical_error_is_reported_and_the_node_recovers(ros, patient):
+    InjectedFailure.calls = 0
+    node, name = patient(simulator_factory=InjectedFailure)
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    states = ros.subscribe(HemodynamicState, f'{name}/state')
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    assert ros.spin_until(lambda: any(e.kind == 'numerical_error' for e in events), 15)
+    n = len(beats)
+    wait_beats(ros, beats, 3)
+    assert len(beats) >= n + 3
+    error = next(e for e in events if e.kind == 'numerical_error')
+    assert 'injected instability' in error.message and 'steady state' in error.message
+    idx = np.array([m.sample_index for m in states])
+    assert np.all(np.diff(idx) == 1)
+    assert all(math.isfinite(m.p_lv) for m in states)
+
+
+def test_reset_restores_start_targets(ros, patient):
+    node, name = patient(met=2.0, rhythm='paced')
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    assert ros.call(SetExercise, f'{name}/set_exercise', SetExercise.Request(met=6.0)).success
+    wait_beats(ros, beats, 3)
+    response = ros.call(Trigger, f'{name}/reset', Trigger.Request())
+    assert response.success and 'reset' in response.message
+    after = wait_beats(ros, beats, 3)
+    assert after[-1].met == 2.0
+    assert ros.get_parameters(name, 'met') == {'met': 2.0}
+    assert ros.spin_until(lambda: any(e.kind == 'reset' for e in events), 5)
+
+
+def test_recording_writes_published_messages(ros, patient, tmp_path):
+    from mcap.reader import make_reader
+    node, name = patient(recording_dir=str(tmp_path))
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    response = ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='run1'))
+    assert response.success, response.message
+    assert not ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='x')).success
+    wait_beats(ros, beats, 3)
+    stop = ros.call(Trigger, f'{name}/stop_recording', Trigger.Request())
+    assert stop.success, stop.message
+    assert not ros.call(Trigger, f'{name}/stop_recording', Trigger.Request()).success
+    bag = tmp_path / 'run1'
+    assert (bag / 'metadata.yaml').is_file()
+    counts = {}
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as f:
+            for _schema, channel, message in make_reader(f).iter_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert counts.get(f'{name}/state', 0) > 100
+    assert counts.get(f'{name}/beat', 0) >= 3
+    assert counts.get(f'{name}/info', 0) >= 1
+    assert counts.get(f'{name}/events', 0) >= 1          # the 'recording' start event
+    bad = ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='../x'))
+    assert not bad.success and 'invalid' in bad.message

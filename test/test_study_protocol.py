@@ -1,0 +1,158 @@
+"""`af-hemo study / simulate / sensitivity` end to end with few beats (model needed)."""
+import csv
+import json
+import math
+
+import pytest
+
+pytest.importorskip('af_hemo_ros.model.simulator')
+
+from af_hemo_ros.cli import main  # noqa: E402
+from af_hemo_ros.study.variables import RESULT_KEYS  # noqa: E402
+from af_hemo_ros.study.vci import compute_vci  # noqa: E402
+
+STUDY_FILES = ['results.json', 'af_table.csv', 'af_table.md', 'vci_table.csv', 'vci_table.md',
+               'sr_table.csv', 'sr_table.md', 'convergence.csv', 'convergence.md',
+               'fig3_vci.png', 'fig4_co_pvn.png']
+
+
+@pytest.fixture(scope='module')
+def study_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp('study') / 'results'
+    rc = main(['study', '--beats', '60', '--warmup', '10', '--jobs', '2', '--seed', '3',
+               '--out', str(out)])
+    assert rc == 0
+    return out
+
+
+def test_study_writes_every_file(study_dir):
+    assert sorted(p.name for p in study_dir.iterdir()) == sorted(STUDY_FILES)
+    for name in ('fig3_vci.png', 'fig4_co_pvn.png'):
+        assert (study_dir / name).read_bytes()[:4] == b'\x89PNG'
+
+
+def test_results_json_schema(study_dir):
+    doc = json.loads((study_dir / 'results.json').read_text())
+    assert set(doc['sr']) == {'1', '4', '6', '8'}
+    assert set(doc['af']) == {'SHR', 'HHR'}
+    for series in ('SHR', 'HHR'):
+        assert set(doc['af'][series]) == {'1', '4', '6', '8'}
+        for met in '1468':
+            entry = doc['af'][series][met]
+            assert list(entry) == list(RESULT_KEYS)
+            assert all(set(v) == {'mean', 'sd'} and math.isfinite(v['mean']) and v['sd'] >= 0
+                       for v in entry.values())
+    assert set(doc['vci']) == set(RESULT_KEYS)
+    assert all(set(v) == {'4', '6', '8'} for v in doc['vci'].values())
+    # the VCI in the file is the VCI of the AF means in the file
+    recomputed = compute_vci(doc['af'])
+    for k in RESULT_KEYS:
+        for g in '468':
+            if doc['vci'][k][g] is not None:
+                assert doc['vci'][k][g] == pytest.approx(recomputed[k][g], rel=1e-12)
+    runs = doc['runs']
+    assert len(runs) == 12 and runs['HHR 8 MET']['hr_bpm'] == 160.0
+    assert runs['SHR 1 MET']['rhythm'] == 'af' and runs['SR 1 MET']['rhythm'] == 'sinus'
+    assert all(r['beats'] == 60 and r['seed'] == 3 for r in runs.values())
+    assert doc['meta']['beats_per_run'] == 60 and doc['meta']['wall_s'] > 0
+    assert doc['meta']['rtol'] == 3e-4 and doc['meta']['replicates'] == 1
+    assert set(doc['convergence_drift_pct']) == set(runs)
+
+
+def test_study_physiology_sanity(study_dir):
+    """Exercise raises CO and systolic pressure; SR runs have constant RR (no drift)."""
+    doc = json.loads((study_dir / 'results.json').read_text())
+    for series in ('SHR', 'HHR'):
+        af = doc['af'][series]
+        assert af['8']['CO']['mean'] > af['1']['CO']['mean']
+        assert af['8']['P_sas_syst']['mean'] > af['1']['P_sas_syst']['mean']
+    assert doc['runs']['SR 4 MET']['mean_rr_s'] == pytest.approx(60 / 90)
+    assert doc['runs']['SR 4 MET']['rr_drift_pct'] == pytest.approx(0.0, abs=1e-9)
+    # AF runs have irregular RR: beat SD of CO well above zero; SR beats identical
+    assert doc['af']['SHR']['1']['CO']['sd'] > 0.1
+    assert doc['sr']['1']['CO']['sd'] < 1e-3 * doc['sr']['1']['CO']['mean']
+
+
+def test_study_tables(study_dir):
+    rows = list(csv.DictReader(open(study_dir / 'vci_table.csv')))
+    assert [r['variable'] for r in rows] == list(RESULT_KEYS)
+    sr = list(csv.DictReader(open(study_dir / 'sr_table.csv')))
+    assert float(sr[RESULT_KEYS.index('CO')]['1MET_paper']) == 5.20
+    md = (study_dir / 'af_table.md').read_text()
+    assert '8 METs HHR (160 bpm)' in md and '±' in md
+    conv = list(csv.DictReader(open(study_dir / 'convergence.csv')))
+    assert len(conv) == 12 and all(float(r['max_abs_drift_pct']) >= 0 for r in conv)
+
+
+def test_same_seed_same_results(study_dir, tmp_path):
+    """Reproducible: rerunning one AF configuration with the seed gives the study's numbers."""
+    doc = json.loads((study_dir / 'results.json').read_text())
+    out = tmp_path / 'one.json'
+    assert main(['simulate', '--rhythm', 'af', '--met', '8', '--hr', '160', '--beats', '60',
+                 '--warmup', '10', '--seed', '3', '--quiet', '--json', str(out)]) == 0
+    one = json.loads(out.read_text())
+    assert list(one) == list(RESULT_KEYS)
+    for k in RESULT_KEYS:
+        assert one[k]['mean'] == pytest.approx(doc['af']['HHR']['8'][k]['mean'], rel=1e-9)
+
+
+def test_simulate_prints_16_variables(capsys, tmp_path):
+    assert main(['simulate', '--rhythm', 'sinus', '--met', '1', '--hr', '70', '--beats', '20',
+                 '--warmup', '5', '--quiet']) == 0
+    text = capsys.readouterr().out
+    for label in ('P_la,ed', 'P_sas (mean)', 'TTI/min', 'SW/min', 'signal'):
+        assert label in text
+    assert len([l for l in text.splitlines() if ' ± ' in l and '[' in l]) == 16
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['simulate', '--met', '-3'], 'MET must be in [1, 8]'),
+    (['simulate', '--hr', '0'], 'heart rate must be in (0, 250]'),
+    (['simulate', '--hr', 'nan'], 'heart rate must be finite'),
+    (['simulate', '--beats', '0'], 'beats must be an integer >= 10'),
+    (['simulate', '--rtol', '1'], 'rtol must be in'),
+    (['study', '--beats', '0', '--out', '{tmp}/never'], 'beats must be'),
+    (['study', '--met', '2', '--out', '{tmp}/never'], None),          # unknown option: argparse exit 2
+    (['study', '--jobs', '0', '--out', '{tmp}/never'], 'jobs must be a positive integer'),
+    (['study', '--out', '{tmp}/file.txt/sub'], 'cannot create output directory'),
+    (['study', '--out', '{tmp}/file.txt'], 'exists and is not a directory'),
+    (['sensitivity', '--parameters', 'C_xyz'], 'unknown Table 1 parameter'),
+    (['sensitivity', '--delta', '-5'], '--delta must be in'),
+    (['simulate', '--json', '{tmp}/nodir/x.json'], 'does not exist'),
+])
+def test_bad_input_exit_2_and_nothing_written(argv, message, tmp_path, capsys):
+    (tmp_path / 'file.txt').write_text('x')
+    before = sorted(p.name for p in tmp_path.rglob('*'))
+    argv = [a.replace('{tmp}', str(tmp_path)) for a in argv]
+    if message is None:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+    else:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count('\n') == 1         # one clean line
+    assert sorted(p.name for p in tmp_path.rglob('*')) == before
+
+
+def test_sensitivity_subset(tmp_path, capsys):
+    out = tmp_path / 'sens'
+    assert main(['sensitivity', '--parameters', 'C_svn', '--beats', '20', '--warmup', '5',
+                 '--jobs', '2', '--quiet', '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'C_svn +5%' in text and 'C_svn -5%' in text and 'atrial compliance -10%' in text
+    rows = list(csv.DictReader(open(out / 'sensitivity.csv')))
+    assert [r['parameter'] for r in rows] == ['C_svn +5%', 'C_svn -5%', 'atrial compliance -10%']
+    # a larger venous compliance lowers the mean pressures (less stressed volume elsewhere)
+    assert float(rows[0]['P_sas_1MET_pct']) < 0 < float(rows[1]['P_sas_1MET_pct'])
+    doc = json.loads((out / 'sensitivity.json').read_text())
+    assert set(doc['pct_change']['C_svn +5%']) == {'1', '8'}
+
+
+def test_worker_failure_is_reported_and_workers_stop():
+    from af_hemo_ros.study.runner import RunFailed, RunSpec, run_many
+    good = RunSpec('good', 'af', 1.0, 70.0, beats=10, warmup=2)
+    bad = RunSpec('bad', 'af', 1.0, 70.0, beats=10, warmup=2, overrides=(('no_such_parameter', 1.05),))
+    with pytest.raises(RunFailed, match="run 'bad' failed"):
+        run_many([good, bad], jobs=2)
+    # the conftest session fixture fails the run if a worker process were left behind
