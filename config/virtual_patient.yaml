@@ -7,7 +7,8 @@
     met: 1.0                           # exercise level [MET], 1..8 (step at the next beat)
     resting_heart_rate_bpm: 70.0       # mean ventricular rate at 1 MET [bpm], 30..190
     rhythm: af                         # af | sinus | paced
-    seed: 0                            # RR generator seed, 0..4294967295
+    seed: 0                            # RR generator seed, 0..4294967295; setting it restarts the RR sequence
+    rr_block_beats: 8192               # AF RR generator FFT block [beats], 16..1048576 (study run: warm-up + beats)
     real_time_factor: 1.0              # simulated s per wall s, 0.1..100
     state_rate_hz: 100.0               # ~/state rate [Hz]; sample_rate_hz must be a multiple
     sample_rate_hz: 500.0              # ~/waveforms sample rate [Hz]
@@ -17,4 +18,5 @@
     record: false                      # record ~/state, ~/beat, ~/events, ~/info from the start
     recording_dir: ./recordings        # where bags go
     console: false                     # one summary line per beat on stdout
+    rtol: 0.001                        # integrator relative tolerance, read-only, 1e-8..1e-3 (study: 0.0003)
     parameters_file: ''                # model parameter YAML ('' = shipped calibrated resting set)

@@ -1,63 +1,58 @@
-"""Record the paper's exercise protocol live from the node, then get its VCI table from the bag.
+"""Record the paper's exercise protocol live from the node and check its VCIs against `af-hemo study`.
 
-    .venv/bin/python examples/record_protocol.py [--beats 500] [--skip-beats 50] [--seed 1]
-                                                 [--rtf 100] [--out ./protocol_run]
+    .venv/bin/python examples/record_protocol.py [--beats 1000] [--warmup 50] [--seed 1]
+                                                 [--rtol 3e-4] [--rtf 100] [--jobs J] [--out ./protocol_run]
 
 What it does
-1. Starts the virtual_patient node in this process (AF, seed ``--seed``, ``--rtf`` times faster
-   than real time) and starts a recording through its ``~/start_recording`` service.
+1. Starts the virtual_patient node in this process (AF, ``--rtf`` times faster than real time,
+   integrator tolerance ``rtol`` = the study's), recording from its first sample (``record``).
 2. Walks the protocol: resting HR 70 bpm (SHR) at 1 -> 4 -> 6 -> 8 METs, then resting HR
-   100 bpm (HHR) at 1 -> 4 -> 6 -> 8 METs, each a step change of the ``met`` /
-   ``resting_heart_rate_bpm`` parameters, staying ``skip + beats`` beats at every level.
-3. Stops the recording (``~/stop_recording``) and analyses the bag exactly like
-   ``af-hemo analyze BAG --skip-beats K --max-beats N``.
-4. Replays the recording offline: the recorded parameter set (provenance), the node's AF
-   generator with the same seed, one RR per recorded beat at the recorded target rate, MET
-   applied at beat boundaries. Every RR and every per-beat value must come out identical —
-   the recording is the model, nothing lost or altered (0.0 difference measured).
-5. Runs the study's 8 AF runs in-process (the ``af-hemo study`` code, same seed, ``--warmup K``,
-   ``--beats N``) and compares the two VCI tables, and, for scale, the study with seed + 1.
+   100 bpm (HHR) at 1 -> 4 -> 6 -> 8 METs. Each level is ONE ``set_parameters`` call
+   (``met``, ``resting_heart_rate_bpm``, ``seed`` = the study's seed, ``rr_block_beats`` =
+   warm-up + beats): from the next beat on, the node draws exactly the RR series the study draws
+   for that run (same seed, one FFT block of the run's length). It stays exactly warm-up + beats
+   beats at the level (``node.stream.hold_before_beat`` holds the stream at the level's last
+   boundary until the next call is made, so the run is reproducible to the digit), then stops
+   the recording (``~/stop_recording``).
+3. Analyses the bag like ``af-hemo analyze BAG --skip-beats WARMUP --max-beats BEATS``.
+4. Runs the study's 8 AF runs (``af-hemo study`` code: same seed, warm-up, beats and rtol) and
+   prints, per variable and grade, the study's VCI, the recording's and the difference; the
+   max / median |dVCI| and the number of equal relevance marks (VCI >= 1.15 or <= 0.85); per level the
+   recorded vs the study's mean heart rate and the largest RR difference (0 when the sequences
+   are identical).
 
-How seeds and beat counts are matched: same seed, K warm-up/transient beats dropped and N beats
-kept per level on both sides. The RR sequences are still *different realisations*: the study
-draws one independent EMG series per run, standardised over the whole run (so each run's mean
-RR is exact, and changing the seed barely moves the VCIs), while the node draws one continuous
-1/f series across the whole protocol, whose mean over a window of N beats wanders (measured:
-mean HR 67.6 / 87.0 / 107.8 / 138.7 bpm for targets 70 / 90 / 110 / 130 with N = 2000). VCIs
-are ratios of small differences, so they inherit that wander: the recording agrees with the
-study to a median |dVCI| of ~0.04 at N = 2000 (seed 1), not to the study's own
-seed-to-seed spread. The agreement is statistical and improves with N.
+What is left between the two: the study starts every run at the steady state for constant RR
+at the run's rate; the node goes on from the previous level's last beat (the first level: from
+its own steady state). After the warm-up beats the per-beat values still differ at the level of
+the integrator tolerance (two adaptive integrations from different states), which the VCIs,
+ratios of small differences, amplify somewhat. Measured figures: docs/recording.md.
 """
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import statistics
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import rclpy
-import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from af_hemo_msgs.srv import StartRecording
-from af_hemo_ros.model import Parameters, Simulator, default_parameters, parameters_at_met
-from af_hemo_ros.model.metrics import METRIC_NAMES
 from af_hemo_ros.recording.analyze import analyse, read_beats
-from af_hemo_ros.rhythm import make_rhythm
 from af_hemo_ros.ros.node import VirtualPatientNode
-from af_hemo_ros.study.protocol import protocol_specs
+from af_hemo_ros.study.protocol import DEFAULT_SEED, protocol_specs
 from af_hemo_ros.study.results_io import write_json
-from af_hemo_ros.study.runner import run_one
-from af_hemo_ros.study.tables import vci_table
+from af_hemo_ros.study.runner import (DEFAULT_WARMUP_BEATS, STUDY_RTOL, check_beats, check_jobs, check_rtol,
+                                      check_seed, default_jobs, rr_series_for, run_many)
 from af_hemo_ros.study.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
-from af_hemo_ros.study.vci import compute_vci, is_relevant
+from af_hemo_ros.study.vci import RELEVANT_HIGH, RELEVANT_LOW, compute_vci, is_relevant
 
-SERIES_HR = (('SHR', 70.0), ('HHR', 100.0))
+SERIES_HR = (('SHR', 70.0), ('HHR', 100.0))    # resting heart rates of the paper's two AF series
+DEFAULT_BEATS = 1000
 
 
 def call(executor, client, request, timeout_s=10.0):
@@ -72,41 +67,62 @@ def call(executor, client, request, timeout_s=10.0):
     return future.result()
 
 
-def record_protocol(out_dir: Path, beats: int, skip: int, seed: int, rtf: float) -> str:
-    """Drive the node through the protocol while it records; return the bag directory."""
+def protocol_levels():
+    """(series, resting HR, MET) in the order the protocol walks them."""
+    return [(label, hr, float(met)) for label, hr in SERIES_HR for met in MET_LEVELS]
+
+
+def record_protocol(bag_dir: Path, beats: int, warmup: int, seed: int, rtol: float, rtf: float,
+                    quiet: bool = False) -> tuple[str, list[int]]:
+    """Drive the node through the protocol while it records.
+
+    Returns the bag directory and the beat_index of the first beat of every level."""
+    run_beats = warmup + beats
     context = rclpy.Context()
     rclpy.init(context=context)
     node = VirtualPatientNode(context=context, parameter_overrides=[
-        Parameter('rhythm', value='af'), Parameter('seed', value=seed), Parameter('met', value=1.0),
-        Parameter('resting_heart_rate_bpm', value=70.0), Parameter('real_time_factor', value=rtf),
-        Parameter('recording_dir', value=str(out_dir))])
+        Parameter('rhythm', value='af'), Parameter('seed', value=seed),
+        Parameter('rr_block_beats', value=run_beats), Parameter('rtol', value=rtol),
+        Parameter('met', value=1.0), Parameter('resting_heart_rate_bpm', value=SERIES_HR[0][1]),
+        Parameter('real_time_factor', value=rtf), Parameter('recording_dir', value=str(bag_dir)),
+        Parameter('record', value=True)])
     driver = rclpy.create_node('protocol_driver', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     executor.add_node(driver)
-    ns = node.get_fully_qualified_name()
-    start = driver.create_client(StartRecording, f'{ns}/start_recording')
-    stop = driver.create_client(Trigger, f'{ns}/stop_recording')
+    stop = driver.create_client(Trigger, f'{node.get_fully_qualified_name()}/stop_recording')
+    starts = []
     try:
-        reply = call(executor, start, StartRecording.Request(name=f'protocol_seed{seed}_{time.strftime("%H%M%S")}'))
+        bag = node.recording_path
+        if not bag:
+            raise RuntimeError('the node did not start recording (see its log)')
+        if not quiet:
+            print(f'recording {bag}')
+        t0 = time.monotonic()
+
+        for label, hr, met in protocol_levels():
+            # one call: all of it applies at the next beat, whose index is beats_computed
+            node.set_parameters([Parameter('met', value=met), Parameter('resting_heart_rate_bpm', value=hr),
+                                 Parameter('seed', value=seed), Parameter('rr_block_beats', value=run_beats)])
+            starts.append(node.stream.beats_computed)
+            end = starts[-1] + run_beats
+            # The node computes the next beat as soon as one ends (whole beats ahead of the
+            # pacing); hold it at the level's last boundary so the next change lands exactly there.
+            node.stream.hold_before_beat(end)
+            try:
+                while node.stream.beats_completed < end:
+                    executor.spin_once(timeout_sec=0.01)
+            finally:
+                node.stream.hold_before_beat(None)
+            if not quiet:
+                print(f'  {label} {met:g} MET: beats {starts[-1]}..{end - 1}, '
+                      f'sim t = {node.sim_time_ns() / 1e9:7.1f} s, wall {time.monotonic() - t0:5.1f} s', flush=True)
+        reply = call(executor, stop, Trigger.Request())
         if not reply.success:
             raise RuntimeError(reply.message)
-        bag = reply.path
-        print(f'recording {bag}')
-        t0 = time.monotonic()
-        for label, hr in SERIES_HR:
-            for met in MET_LEVELS:
-                node.set_parameters([Parameter('resting_heart_rate_bpm', value=hr),
-                                     Parameter('met', value=float(met))])
-                # the change applies at the next beat boundary: +1 beat still at the old level
-                target = node.stream.beats_completed + 1 + skip + beats
-                while node.stream.beats_completed < target:
-                    executor.spin_once(timeout_sec=0.01)
-                print(f'  {label} {met} MET: {skip + beats} beats, sim t = {node.sim_time_ns() / 1e9:7.1f} s, '
-                      f'wall {time.monotonic() - t0:5.1f} s', flush=True)
-        reply = call(executor, stop, Trigger.Request())
-        print(reply.message)
-        return bag
+        if not quiet:
+            print(reply.message)
+        return bag, starts
     finally:
         node.close()
         executor.shutdown()
@@ -115,130 +131,156 @@ def record_protocol(out_dir: Path, beats: int, skip: int, seed: int, rtf: float)
         rclpy.try_shutdown(context=context)
 
 
-def study_af(beats: int, skip: int, seed: int) -> dict:
-    """The 8 AF runs of `af-hemo study --beats N --warmup K --seed S` as {"SHR": .., "HHR": ..}.
-
-    Run in this process (run_one, as `af-hemo study --jobs 1` does), so the study uses exactly
-    the model code the recording used."""
+def study_af(beats: int, warmup: int, seed: int, rtol: float, jobs: int) -> tuple[dict, dict]:
+    """The 8 AF runs of `af-hemo study --beats N --warmup K --seed S --rtol R`:
+    ({"SHR": {met: summary}, "HHR": ...}, {run name: RunResult})."""
+    specs = [s for s in protocol_specs(beats, warmup, seed, rtol) if s.rhythm == 'af']
+    results = run_many(specs, jobs)
     af = {'SHR': {}, 'HHR': {}}
-    for spec in protocol_specs(beats, skip, seed):
-        if not spec.name.startswith('SR'):
-            series, met = spec.name.split()[:2]
-            af[series][met] = run_one(spec).summary
-    return af
+    for r in results:
+        series, met = r.spec.name.split()[:2]
+        af[series][met] = r.summary
+    return af, {r.spec.name: r for r in results}
 
 
-def replay(bag: str, seed: int, sample_rate_hz: float) -> dict:
-    """Recompute every recorded beat offline from the recorded targets: same AF generator and
-    seed, RR drawn beat by beat at the recorded mean rate, MET applied at beat boundaries, the
-    circulation carried over from level to level. Returns the largest deviations found."""
-    table, info = read_beats([bag])
-    cols = table.columns
-    # the parameter set the recording was made with (its provenance), not today's default
-    recorded = info['provenance'][bag].get('parameters_yaml')
-    base = Parameters.from_dict(yaml.safe_load(recorded)) if recorded else default_parameters()
-    met0, hr0 = float(cols['met'][0]), float(cols['mean_heart_rate_bpm'][0])
-    sim = Simulator(parameters_at_met(base, met0), atria_active=False)
-    sim.reset_to_steady_state(rr_s=60.0 / hr0)
-    generator = make_rhythm('af', seed)
-    # beats the node completed before the recording started (same targets as the first level)
-    for _ in range(int(cols['beat_index'][0])):
-        sim.step_beat(rr_s=generator.next_rr(hr0), sample_rate_hz=sample_rate_hz)
-    applied_met, max_rr, max_rel = met0, 0.0, 0.0
-    fields = [n for n in METRIC_NAMES if n not in ('beat_index', 't_start_s')]
-    for i in range(table.n):
-        if i and int(cols['beat_index'][i]) != int(cols['beat_index'][i - 1]) + 1:
-            raise RuntimeError(f'beat_index jumps at recorded beat {i}: cannot replay')
-        met = float(cols['met'][i])
-        if met != applied_met:
-            sim.set_parameters(parameters_at_met(base, met))
-            applied_met = met
-        rr = generator.next_rr(float(cols['mean_heart_rate_bpm'][i]))
-        max_rr = max(max_rr, abs(rr - float(cols['rr_s'][i])))
-        m = sim.step_beat(rr_s=rr, sample_rate_hz=sample_rate_hz).metrics
-        for n in fields:
-            ref = float(cols[n][i])
-            max_rel = max(max_rel, abs(getattr(m, n) - ref) / max(abs(ref), 1e-9))
-    return {'beats': table.n, 'max_abs_rr_diff_s': max_rr, 'max_rel_metric_diff': max_rel}
+def rr_check(bag: str, starts: list[int], runs: dict, beats: int, warmup: int) -> dict:
+    """Recorded RR of every level vs the study's run series (warm-up included), beat for beat."""
+    table, _ = read_beats([bag])
+    index = np.asarray(table.columns['beat_index'], dtype=int)
+    rr = np.asarray(table.columns['rr_s'], dtype=float)
+    out = {}
+    for (label, _hr, met), start in zip(protocol_levels(), starts):
+        name = f'{label} {met:g} MET'
+        sel = (index >= start) & (index < start + warmup + beats)
+        study_rr = rr_series_for(runs[name].spec)
+        if sel.sum() != study_rr.size:
+            raise RuntimeError(f'{name}: {sel.sum()} beats recorded, {study_rr.size} expected')
+        out[name] = float(np.max(np.abs(rr[sel] - study_rr)))
+    return out
 
 
-def compare(a: dict, b: dict) -> dict:
-    """|VCI_a - VCI_b| statistics and agreement of the relevance marks."""
-    diffs, same_relevance, n = [], 0, 0
-    worst = (None, None, 0.0)
+def compare(study: dict, recorded: dict) -> dict:
+    """|VCI_rec - VCI_study| statistics and agreement of the relevance marks."""
+    diffs, same, n, worst = [], 0, 0, ('', '', 0.0)
     for k in RESULT_KEYS:
         for g in EXERCISE_GRADES:
-            x, y = a[k][g], b[k][g]
+            x, y = study[k][g], recorded[k][g]
             if not (math.isfinite(x) and math.isfinite(y)):
                 continue
             d = abs(x - y)
             diffs.append(d)
-            if d > worst[2]:
+            if d >= worst[2]:
                 worst = (k, g, d)
             n += 1
-            same_relevance += is_relevant(x) == is_relevant(y)
-    return {'median_abs_diff': statistics.median(diffs), 'max_abs_diff': max(diffs),
-            'worst': f'{worst[0]} at {worst[1]} METs', 'relevance_agreement': f'{same_relevance}/{n}'}
+            same += is_relevant(x) == is_relevant(y)
+    margin = min(min(abs(v - RELEVANT_HIGH), abs(v - RELEVANT_LOW)) for v in (
+        study[k][g] for k in RESULT_KEYS for g in EXERCISE_GRADES) if math.isfinite(v))
+    return {'max_abs_diff': max(diffs), 'median_abs_diff': statistics.median(diffs),
+            'worst': f'{worst[0]} at {worst[1]} METs', 'relevance_equal': same, 'compared': n,
+            'study_margin_to_relevance_threshold': margin}
+
+
+def vci_comparison_text(study: dict, recorded: dict) -> str:
+    head = f'{"variable":<16}' + ''.join(f' | {"grade " + g:^26}' for g in EXERCISE_GRADES)
+    sub = f'{"":<16}' + ''.join(f' | {"study":>8}{"rec":>9}{"diff":>9}' for _ in EXERCISE_GRADES)
+    lines = [head, sub, '-' * len(sub)]
+    for k in RESULT_KEYS:
+        cells = []
+        for g in EXERCISE_GRADES:
+            s, r = study[k][g], recorded[k][g]
+            mark = lambda v: '*' if is_relevant(v) else ' '
+            cells.append(f' | {s:7.3f}{mark(s)}{r:8.3f}{mark(r)}{r - s:+9.4f}')
+        lines.append(f'{BY_KEY[k].label:<16}' + ''.join(cells))
+    lines.append(f'* relevant (VCI >= {RELEVANT_HIGH:g} or <= {RELEVANT_LOW:g}); diff = recording - study')
+    return '\n'.join(lines)
+
+
+def protocol_comparison(bag: str, starts: list[int], beats: int, warmup: int, seed: int, rtol: float,
+                        jobs: int) -> dict:
+    """Everything the example reports, as a JSON-able dict."""
+    t = time.monotonic()
+    recorded = analyse([bag], skip_beats=warmup, max_beats=beats, shr=SERIES_HR[0][1], hhr=SERIES_HR[1][1])
+    analyse_wall = time.monotonic() - t
+    if recorded['vci'] is None:
+        raise RuntimeError('no VCI from the recording: ' + '; '.join(recorded['meta']['notes']))
+    t = time.monotonic()
+    study, runs = study_af(beats, warmup, seed, rtol, jobs)
+    study_wall = time.monotonic() - t
+    vci_study = compute_vci(study)
+    levels = {}
+    max_rr = rr_check(bag, starts, runs, beats, warmup)
+    for label, hr, met in protocol_levels():
+        name = f'{label} {met:g} MET'
+        group = next(g for g in recorded['groups'] if g['rhythm'] == 'af'
+                     and g['resting_heart_rate_bpm'] == hr and g['met'] == met)
+        levels[name] = {'target_hr_bpm': runs[name].spec.hr_bpm, 'beats': group['beats'],
+                        'study_mean_rr_s': runs[name].mean_rr_s, 'recorded_mean_rr_s': group['mean_rr_s'],
+                        'study_mean_hr_bpm': 60.0 / runs[name].mean_rr_s,
+                        'recorded_mean_hr_bpm': group['mean_heart_rate_bpm'],
+                        'max_abs_rr_diff_s': max_rr[name]}
+    return {'bag': bag, 'beats': beats, 'warmup': warmup, 'seed': seed, 'rtol': rtol,
+            'level_first_beat_index': starts, 'levels': levels,
+            'recording': {'af': recorded['af'], 'vci': recorded['vci'], 'groups': recorded['groups']},
+            'study': {'af': study, 'vci': vci_study},
+            'agreement': compare(vci_study, recorded['vci']),
+            'wall_s': {'analyse': analyse_wall, 'study': study_wall}}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--beats', type=int, default=500, help='kept beats per level (default 500)')
-    parser.add_argument('--skip-beats', type=int, default=50, help='transient beats dropped per level (default 50)')
-    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--beats', type=int, default=DEFAULT_BEATS,
+                        help=f'kept beats per level, as `af-hemo study --beats` (default {DEFAULT_BEATS}; '
+                             'the paper: 5000)')
+    parser.add_argument('--warmup', type=int, default=DEFAULT_WARMUP_BEATS,
+                        help=f'beats dropped at the start of every level (default {DEFAULT_WARMUP_BEATS}, '
+                             'the study\'s)')
+    parser.add_argument('--seed', type=int, default=DEFAULT_SEED,
+                        help=f'seed of the AF RR series (default {DEFAULT_SEED}, the study\'s)')
+    parser.add_argument('--rtol', type=float, default=STUDY_RTOL,
+                        help=f'integrator tolerance of node and study (default {STUDY_RTOL:g}, the study\'s)')
     parser.add_argument('--rtf', type=float, default=100.0, help='real-time factor of the node (max 100)')
-    parser.add_argument('--no-replay', action='store_true', help='skip the offline replay check')
+    parser.add_argument('--jobs', type=int, default=None, help='worker processes of the study runs '
+                                                                '(default: number of CPUs)')
     parser.add_argument('--out', default='./protocol_run', help='output directory (bag + JSON)')
-    parser.add_argument('--bag', default=None, help='skip the recording: compare an existing protocol bag')
     args = parser.parse_args(argv)
+    try:
+        beats, seed, rtol = check_beats(args.beats), check_seed(args.seed), check_rtol(args.rtol)
+        jobs = check_jobs(default_jobs() if args.jobs is None else args.jobs)
+        if isinstance(args.warmup, bool) or args.warmup < 0:
+            raise ValueError(f'--warmup must be a non-negative integer, got {args.warmup!r}')
+    except ValueError as exc:
+        parser.error(str(exc))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     t = time.monotonic()
-    bag = args.bag or record_protocol(out, args.beats, args.skip_beats, args.seed, args.rtf)
+    bag, starts = record_protocol(out / 'recordings', beats, args.warmup, seed, rtol, args.rtf)
     record_wall = time.monotonic() - t
-    t = time.monotonic()
-    recorded = analyse([bag], skip_beats=args.skip_beats, max_beats=args.beats)
-    analyse_wall = time.monotonic() - t
-    if recorded['vci'] is None:
-        print('no VCI from the recording:', '; '.join(recorded['meta']['notes']))
-        return 1
-    t = time.monotonic()
-    study = study_af(args.beats, args.skip_beats, args.seed)
-    study_other = study_af(args.beats, args.skip_beats, args.seed + 1)
-    study_wall = time.monotonic() - t
-    replayed = None
-    if not args.no_replay:
-        t = time.monotonic()
-        replayed = replay(bag, args.seed, 500.0)
-        print(f'replay of the recording offline ({replayed["beats"]} beats, {time.monotonic() - t:.1f} s): '
-              f'max |RR diff| {replayed["max_abs_rr_diff_s"]:.3g} s, '
-              f'max relative metric diff {replayed["max_rel_metric_diff"]:.3g}')
-    vci_study, vci_other = compute_vci(study), compute_vci(study_other)
+    doc = protocol_comparison(bag, starts, beats, args.warmup, seed, rtol, jobs)
+    doc['rtf'] = args.rtf
+    doc['wall_s']['record'] = record_wall
 
     print()
-    print(vci_table(recorded['vci']).text().replace('Variation comparative index',
-                                                   'VCI from the recording'))
-    print(f'{"variable":<16}' + ''.join(f'  VCI_{g} rec / study / study(seed+1)' for g in EXERCISE_GRADES))
-    for k in RESULT_KEYS:
-        cells = ''.join(f'  {recorded["vci"][k][g]:7.2f} / {vci_study[k][g]:6.2f} / {vci_other[k][g]:6.2f}     '
-                        for g in EXERCISE_GRADES)
-        print(f'{BY_KEY[k].label:<16}{cells}')
-    rec_vs_study = compare(recorded['vci'], vci_study)
-    seed_vs_seed = compare(vci_other, vci_study)
+    print(f'VCI, `af-hemo study --beats {beats} --warmup {args.warmup} --seed {seed} --rtol {rtol:g}` '
+          f'vs the recording (same seed, beats and rtol):')
+    print(vci_comparison_text(doc['study']['vci'], doc['recording']['vci']))
     print()
-    print(f'recording vs study (seed {args.seed}):      {rec_vs_study}')
-    print(f'study seed {args.seed + 1} vs seed {args.seed} (yardstick): {seed_vs_seed}')
-    print(f'recorded {8 * (args.beats + args.skip_beats)}+ beats in {record_wall:.1f} s wall '
-          f'(rtf {args.rtf:g}), analysed in {analyse_wall:.1f} s; study runs {study_wall:.1f} s')
-    doc = {'bag': bag, 'beats': args.beats, 'skip_beats': args.skip_beats, 'seed': args.seed, 'rtf': args.rtf,
-           'recording': {'af': recorded['af'], 'vci': recorded['vci'], 'groups': recorded['groups']},
-           'study': {'af': study, 'vci': vci_study}, 'study_seed_plus_1': {'vci': vci_other},
-           'recording_vs_study': rec_vs_study, 'study_seed_vs_seed': seed_vs_seed, 'replay': replayed,
-           'wall_s': {'record': record_wall, 'analyse': analyse_wall, 'study': study_wall}}
+    print(f'{"level":<12}{"target":>8}{"study HR":>10}{"rec HR":>9}{"|d mean RR|":>13}{"max |dRR|":>11}{"beats":>7}')
+    for name, lv in doc['levels'].items():
+        print(f'{name:<12}{lv["target_hr_bpm"]:8.0f}{lv["study_mean_hr_bpm"]:10.3f}{lv["recorded_mean_hr_bpm"]:9.3f}'
+              f'{abs(lv["recorded_mean_rr_s"] - lv["study_mean_rr_s"]):13.2e}{lv["max_abs_rr_diff_s"]:11.1e}'
+              f'{lv["beats"]:7d}')
+    a = doc['agreement']
+    print()
+    print(f'recording vs study: max |dVCI| {a["max_abs_diff"]:.4f} ({a["worst"]}), median |dVCI| '
+          f'{a["median_abs_diff"]:.2g}, relevance marks equal {a["relevance_equal"]}/{a["compared"]} '
+          f'(nearest study VCI {a["study_margin_to_relevance_threshold"]:.3f} from a threshold)')
+    w = doc['wall_s']
+    print(f'recorded {8 * (beats + args.warmup)} beats in {w["record"]:.1f} s wall (rtf {args.rtf:g}), '
+          f'analysed in {w["analyse"]:.1f} s; study runs {w["study"]:.1f} s ({jobs} process(es))')
     path = write_json(out / 'record_protocol.json', doc)
     print(f'wrote {path}; analyse the bag yourself with:\n  af-hemo analyze {bag} '
-          f'--skip-beats {args.skip_beats} --max-beats {args.beats} --out {os.path.join(args.out, "analysis")}')
+          f'--skip-beats {args.warmup} --max-beats {beats} --shr 70 --hhr 100')
     return 0
 
 

@@ -2,8 +2,9 @@
 
 Runs go through ``scenario.run_once`` (patient, controller and protocol driver in lockstep in
 one thread, fresh context per run, everything destroyed afterwards), with fixed seeds. 20x, not
-50x: on a shared 2-core machine a 0.1 s stall of this process is 2 s of simulation at 20x but
-5 s at 50x, and the assertions below are about what the loop does, not how fast it runs.
+50x: after a stall of this process on a shared 2-core machine the patient catches up in a step
+of (stall x factor) simulated seconds, and these assertions are about what the loop does, not
+how fast it runs (the scenario runs in docs/controllers.md show 50x and 100x).
 """
 import json
 import signal
@@ -12,9 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-
 import numpy as np
-import pytest
 
 from af_hemo_ros import cli
 from af_hemo_ros.controllers.scenario import parse_scenario, run_once

@@ -347,3 +347,52 @@ def test_recording_writes_published_messages(ros, patient, tmp_path):
     assert counts.get(f'{name}/events', 0) >= 1          # the 'recording' start event
     bad = ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='../x'))
     assert not bad.success and 'invalid' in bad.message
+
+
+def test_one_parameter_call_restarts_the_rr_sequence_with_the_met_change(ros, patient):
+    """met + resting HR + seed + rr_block_beats in one call: from one beat on, the study's RR
+    series of that run, beat for beat; setting the same seed again restarts it again."""
+    from af_hemo_ros.study.runner import RunSpec, rr_series_for
+    node, name = patient(real_time_factor=100.0, seed=2)
+    beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    events = ros.subscribe(PatientEvent, f'{name}/events')
+    wait_beats(ros, beats, 2)
+    results = ros.set_parameters(name, met=4.0, resting_heart_rate_bpm=80.0, seed=5, rr_block_beats=60)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert ros.spin_until(lambda: sum(b.met == 4.0 for b in beats) >= 40, 20)
+    study = rr_series_for(RunSpec('x', 'af', 4.0, exercise_heart_rate(80.0, 4.0), beats=10, warmup=50, seed=5))
+    first = next(i for i, b in enumerate(beats.messages) if b.met == 4.0)
+    assert beats[first].resting_heart_rate_bpm == 80.0 and beats[first - 1].met == 1.0
+    assert [b.rr_s for b in beats.messages[first:first + 40]] == study[:40].tolist()
+
+    results = ros.set_parameters(name, seed=5)                    # same value: restart again
+    assert results[0].successful
+    assert ros.spin_until(lambda: any('set again' in e.message for e in events), 5)
+    def restarted_at():
+        rr = [b.rr_s for b in beats.messages[first + 1:]]
+        return first + 1 + rr.index(study[0]) if study[0] in rr else None
+    assert ros.spin_until(lambda: restarted_at() is not None and len(beats) >= restarted_at() + 10, 20)
+    k = restarted_at()
+    assert k >= first + 40
+    assert [b.rr_s for b in beats.messages[k:k + 10]] == study[:10].tolist()
+    kinds = {e.name: e.kind for e in events}
+    assert kinds['seed'] == 'seed' and kinds['rr_block_beats'] == 'parameter'
+    assert not ros.set_parameters(name, rr_block_beats=8)[0].successful
+
+
+class RecordsTolerance(Simulator):
+    seen: list = []
+
+    def __init__(self, *args, rtol=None, **kwargs):
+        RecordsTolerance.seen.append(rtol)
+        super().__init__(*args, rtol=rtol, **kwargs)
+
+
+def test_rtol_is_a_read_only_start_up_parameter_used_by_the_model(ros, patient):
+    RecordsTolerance.seen = []
+    node, name = patient(simulator_factory=RecordsTolerance, rtol=3e-4)
+    assert RecordsTolerance.seen and set(RecordsTolerance.seen) == {3e-4}
+    assert ros.get_parameters(name, 'rtol') == {'rtol': 3e-4}
+    assert not ros.set_parameters(name, rtol=1e-4)[0].successful   # read-only
+    node2, name2 = patient()
+    assert ros.get_parameters(name2, 'rtol', 'rr_block_beats') == {'rtol': 1e-3, 'rr_block_beats': 8192}

@@ -259,3 +259,87 @@ def test_reset_restarts_circulation_and_keeps_time_running():
     assert np.all(np.diff(idx) == 1) and np.all(np.diff(times) == 2_000_000)
     assert beats2[-1].beat.targets.met == 1.0
     assert beats2[-1].metrics.heart_rate_bpm == pytest.approx(70.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# RR sequence restarts (seed / rr_block_beats): the study's run series, beat for beat
+# ---------------------------------------------------------------------------------------------
+def test_rr_restart_with_met_change_reproduces_the_study_series_beat_for_beat():
+    from af_hemo_ros.rhythm import AFRhythm
+    from af_hemo_ros.study.runner import RunSpec, rr_series_for
+    stream = make_stream()
+    _, before, _ = drain(stream, 3.0, step_s=0.5)
+    # requested between two beats: all take effect together at the next beat boundary
+    stream.set_rhythm('af', seed=11, rr_block_beats=200)
+    stream.setpoints.set_met(4.0, 0.0, stream.reached_ns / NS)
+    _, beats, _ = drain_beats(stream, 200)
+    changed = [i for i, b in enumerate(beats) if b.beat.targets.met == 4.0]
+    first = changed[0]
+    assert changed == list(range(first, len(beats)))               # one boundary, then all at 4 MET
+    rr = np.array([b.beat.rr_s for b in beats[first:first + 200]])
+    hr = exercise_heart_rate(70.0, 4.0)
+    study = rr_series_for(RunSpec('SHR 4 MET', 'af', 4.0, hr, beats=150, warmup=50, seed=11))
+    assert np.array_equal(rr, study)                               # identical floats
+    assert np.array_equal(rr, AFRhythm(11, block_beats=200, overlap_beats=100).rr_series(hr, 200))
+    # before the boundary: the old stream (seed 3, default block), unaffected by the request
+    old = AFRhythm(3).rr_series(70.0, first + len(before))
+    assert np.array_equal(np.array([b.beat.rr_s for b in before + beats[:first]]), old)
+
+
+def test_setting_the_same_seed_again_restarts_the_sequence():
+    stream = make_stream()
+    _, a, _ = drain_beats(stream, 5)
+    stream.set_rhythm('af', seed=3)
+    _, b, _ = drain_beats(stream, 8)
+    first = next(i for i, x in enumerate(b) if x.beat.rr_s == a[0].beat.rr_s)
+    assert first <= 1                                              # the beat in progress, then the restart
+    assert [x.beat.rr_s for x in b[first:first + 5]] == [x.beat.rr_s for x in a]
+
+
+def test_rr_block_beats_is_validated_and_a_bad_value_changes_nothing():
+    from af_hemo_ros.ros.stream import check_rr_block_beats, make_rr_generator
+    stream = make_stream()
+    for bad in (15, 1 << 21, 100.5, True, '200'):
+        with pytest.raises(ValueError):
+            stream.set_rhythm('af', seed=5, rr_block_beats=bad)
+        with pytest.raises(ValueError):
+            check_rr_block_beats(bad)
+    assert stream.seed == 3 and stream.rr_block_beats == 8192 and not stream._pending_rhythm
+    with pytest.raises(ValueError):
+        make_stream(rr_block_beats=8)
+    assert make_rr_generator('paced', 1, 16).rr_series(60.0, 3).tolist() == [1.0, 1.0, 1.0]
+
+
+def drain_beats(stream, n, step_s=1.0):
+    """Advance until n more beats have completed; (blocks, beats, incidents)."""
+    blocks, beats, incidents = [], [], []
+    t = stream.reached_ns / NS
+    while len(beats) < n:
+        t += step_s
+        res = stream.advance(round(t * NS))
+        blocks += [i for i in res.items if isinstance(i, SampleBlock)]
+        beats += [i for i in res.items if isinstance(i, CompletedBeat)]
+        incidents += res.incidents
+    return blocks, beats, incidents
+
+
+def test_hold_before_beat_stops_at_that_boundary_and_loses_nothing():
+    stream = make_stream()
+    stream.hold_before_beat(3)
+    blocks, beats = [], []
+    for k in range(1, 17):                                              # 8 s of requests
+        res = stream.advance(k * NS // 2)
+        blocks += [i for i in res.items if isinstance(i, SampleBlock)]
+        beats += [i for i in res.items if isinstance(i, CompletedBeat)]
+    assert [b.beat.beat_index for b in beats] == [0, 1, 2] and stream.beats_computed == 3
+    assert stream.reached_ns == beats[-1].beat.t_end_ns                # time stands at the boundary
+    stream.set_rhythm('af', seed=9)                                     # applies to beat 3 exactly
+    stream.hold_before_beat(None)
+    more_blocks, more, _ = drain_beats(stream, 3)
+    assert more[0].beat.beat_index == 3 and more[0].beat.t_start_ns == beats[-1].beat.t_end_ns
+    from af_hemo_ros.rhythm import AFRhythm
+    assert more[0].beat.rr_s == AFRhythm(9).rr_series(70.0, 1)[0]
+    idx, _ = indices_and_times(blocks + more_blocks)
+    assert np.all(np.diff(idx) == 1)                                    # no sample lost or repeated
+    with pytest.raises(ValueError):
+        stream.hold_before_beat(-1)

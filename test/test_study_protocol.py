@@ -1,5 +1,7 @@
 """`af-hemo study / simulate / sensitivity` end to end with few beats (model needed)."""
+import contextlib
 import csv
+import io
 import json
 import math
 
@@ -17,12 +19,27 @@ STUDY_FILES = ['results.json', 'af_table.csv', 'af_table.md', 'vci_table.csv', '
 
 
 @pytest.fixture(scope='module')
-def study_dir(tmp_path_factory):
+def study_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('study') / 'results'
-    rc = main(['study', '--beats', '60', '--warmup', '10', '--jobs', '2', '--seed', '3',
-               '--out', str(out)])
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        rc = main(['study', '--beats', '60', '--warmup', '10', '--jobs', '2', '--seed', '3',
+                   '--quiet', '--out', str(out)])
     assert rc == 0
-    return out
+    return out, printed.getvalue()
+
+
+@pytest.fixture(scope='module')
+def study_dir(study_run):
+    return study_run[0]
+
+
+def test_study_prints_tables_headline_convergence(study_run):
+    text = study_run[1]
+    assert "model vs the paper's Table 2" in text and 'VCI_8' in text
+    assert 'At all three grades: more with the slower resting HR' in text
+    assert text.count('max |drift|') == 12
+    assert '12 runs x (10 + 60) beats' in text
 
 
 def test_study_writes_every_file(study_dir):

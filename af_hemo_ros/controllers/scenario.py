@@ -43,7 +43,7 @@ STALL_TIMEOUT_S = 30.0   # wall time without a beat before a run is abandoned
 START_RTF = 1.0                  # patient speed while a run is set up
 MAX_CALLBACKS_PER_DRAIN = 10000  # bound on consumer callbacks between two patient callbacks
 LAG_WARNING_S = 3.0              # controller lag [s of simulation] worth a note on the card
-RUN_COMMAND_TIMEOUT_S = 30.0     # patient's heart_rate_command_timeout_s during runs [s]
+EXTERNAL_COMMAND_TIMEOUT_S = 30.0  # patient's heart_rate_command_timeout_s, --external-controller
 HANDSHAKE_TIMEOUT_S = 10.0       # wall time for the controller's first command, at START_RTF
 # Parameters the runner sets on the patient itself (they come from other scenario keys).
 RUNNER_OWNED_PATIENT_PARAMETERS = {'seed', 'real_time_factor', 'recording_dir', 'record',
@@ -225,10 +225,10 @@ def _as_parameters(values: dict) -> list:
 class _Lockstep:
     """One thread, two executors: one patient callback, then every ready consumer callback.
 
-    A subscription takes one message per executor round, and faster than real time one pacing
-    tick of the patient can publish several beats: sharing one executor (or racing it in another
-    thread), the controller's and the driver's beat queues fall behind the simulation, and more
-    so the busier the machine is. Here everything the patient published in a tick (beats,
+    An executor wait round takes at most one message per subscription, and faster than real
+    time one pacing tick of the patient can publish several beats: sharing one executor with
+    the patient (or racing it from another thread), the controller's and the driver's beat
+    queues fall behind the simulation, and more so the busier the machine is. Here everything the patient published in a tick (beats,
     /clock) is consumed — and the controller's sim-time timer has fired and its command is on
     its way — before the patient computes further. A busy machine lowers the achieved real-time
     factor; the controller then sees the patient in larger steps (``max_lag_s``).
@@ -248,15 +248,29 @@ class _Lockstep:
         self.max_lag_s = max(self.max_lag_s, self._lag_s())
 
     def drain(self) -> None:
+        """Run consumer callbacks until a whole wait round finds nothing ready.
+
+        (With a zero timeout rclpy ends each wait round with TimeoutException, after at most
+        one message per subscription, whether or not it found work.)
+        """
         from rclpy.executors import ShutdownException, TimeoutException
-        for _ in range(MAX_CALLBACKS_PER_DRAIN):
+        done = 0
+        while done < MAX_CALLBACKS_PER_DRAIN:
+            in_round = 0
             try:
-                handler, _, _ = self.consumers.wait_for_ready_callbacks(timeout_sec=0.0)
-            except (TimeoutException, ShutdownException):
+                while True:
+                    handler, _, _ = self.consumers.wait_for_ready_callbacks(timeout_sec=0.0)
+                    handler()
+                    if handler.exception() is not None:
+                        raise handler.exception()
+                    in_round += 1
+            except TimeoutException:
+                pass
+            except ShutdownException:
                 return
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
+            if in_round == 0:
+                return
+            done += in_round
 
     def until(self, done, timeout_s: float) -> bool:
         """Step until ``done()`` or timeout_s of wall time; returns done()."""
@@ -328,11 +342,13 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
         for node in nodes:
             executor.add_node(node)
 
-        # publish_clock: /clock also at 1x, which use_sim_time controllers need. The command
-        # timeout is longer than the node's default: on a busy machine one catch-up step of the
-        # patient at 50x can span several simulated seconds (a scenario may set its own).
-        patient_overrides = {'heart_rate_command_timeout_s': RUN_COMMAND_TIMEOUT_S,
-                             **scenario.patient, 'seed': scenario.seed, 'publish_clock': True,
+        # publish_clock: /clock also at 1x, which use_sim_time controllers need. An external
+        # controller is not in lockstep with the patient: at 50x the node's default command
+        # timeout (5 s) is 0.1 s of wall time, so it gets a longer one unless the scenario sets it.
+        defaults = {'heart_rate_command_timeout_s': EXTERNAL_COMMAND_TIMEOUT_S} \
+            if external_controller else {}
+        patient_overrides = {**defaults, **scenario.patient, 'seed': scenario.seed,
+                             'publish_clock': True,
                              'real_time_factor': START_RTF, 'recording_dir': str(out_dir)}
         patient = _make_patient(context, patient_overrides, patient_name)
         # Its events go to the bag; keep the terminal for the score card.
@@ -510,7 +526,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('file', help='scenario YAML file (see config/scenarios/)')
     parser.add_argument('--out', type=Path, default=None,
                         help='output directory for MCAP bags and scorecard.json '
-                             '(default: scenario_results/<name>_<UTC time>)')
+                             '(default: results/scenarios/<name>_<UTC time>)')
     parser.add_argument('--rtf', type=float, default=None,
                         help=f'real-time factor, {RTF_RANGE[0]:g}..{RTF_RANGE[1]:g} '
                              f'(default: the file\'s real_time_factor, else {DEFAULT_RTF:g})')
@@ -530,7 +546,7 @@ def run(args: argparse.Namespace) -> int:
     controlled = scenario.has_controller or external
     rtf = scenario.real_time_factor if args.rtf is None else _number('--rtf', args.rtf, *RTF_RANGE)
     stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
-    out_dir = args.out or Path('scenario_results') / f'{scenario.name}_{stamp}'
+    out_dir = args.out or Path('results') / 'scenarios' / f'{scenario.name}_{stamp}'
     out_dir.mkdir(parents=True, exist_ok=True)
     out_dir = out_dir.resolve()
 

@@ -12,6 +12,7 @@ Entry points: ``virtual_patient`` (console script, :func:`main`) and ``af-hemo r
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import signal
 import sys
@@ -54,6 +55,8 @@ CATCH_UP_TICKS = 1.0
 # Topics the recorder writes while recording (relative to the node).
 RECORDED_TOPICS = (('~/state', HemodynamicState), ('~/beat', BeatMetrics),
                    ('~/events', PatientEvent), ('~/info', PatientInfo))
+# Setting one of these restarts the RR sequence even when the value does not change.
+RR_RESTART_PARAMETERS = ('seed', 'rr_block_beats')
 
 
 class VirtualPatientNode(Node):
@@ -91,8 +94,9 @@ class VirtualPatientNode(Node):
                                     v['heart_rate_command_timeout_s'])
         self._stream = PatientStream(self._base, self._setpoints, v['rhythm'], v['seed'],
                                      v['state_rate_hz'], v['sample_rate_hz'],
-                                     simulator_factory=simulator_factory,
-                                     on_restore_start=self._restore_start_targets)
+                                     simulator_factory=functools.partial(simulator_factory, rtol=v['rtol']),
+                                     on_restore_start=self._restore_start_targets,
+                                     rr_block_beats=v['rr_block_beats'])
         self._chunker = conversion.WaveformChunker(v['waveform_chunk_s'])
         self._console = console
         if console is None and v['console']:
@@ -147,6 +151,11 @@ class VirtualPatientNode(Node):
     @property
     def setpoints(self) -> Setpoints:
         return self._setpoints
+
+    @property
+    def recording_path(self) -> str:
+        """Directory of the bag being recorded ('' when not recording)."""
+        return self._recording.path
 
     def sim_time_ns(self) -> int:
         """Simulation time reached so far (every sample up to it has been published)."""
@@ -280,7 +289,7 @@ class VirtualPatientNode(Node):
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         changed = {}
         for p in parameters:
-            if p.name in SPECS and p.value != self._values[p.name]:
+            if p.name in SPECS and (p.value != self._values[p.name] or p.name in RR_RESTART_PARAMETERS):
                 changed[p.name] = (self._values[p.name], p.value)
                 self._values[p.name] = p.value
         if not changed or self._syncing:
@@ -296,10 +305,15 @@ class VirtualPatientNode(Node):
                 self._setpoints.set_resting_heart_rate(new, 0.0, t)
                 self._event('heart_rate', name, old, new, new, 0.0,
                             f'resting heart rate {old:g} -> {new:g} bpm at the next beat (parameter)')
-            elif name in ('rhythm', 'seed'):
-                self._stream.set_rhythm(self._values['rhythm'], seed=self._values['seed'])
-                self._event(name, name, old, new, new if name == 'seed' else math.nan, 0.0,
-                            f'{name} {old} -> {new} at the next beat')
+            elif name in ('rhythm', 'seed', 'rr_block_beats'):
+                # all of them in one call (and met / heart rate with them) take effect together
+                v = self._values
+                self._stream.set_rhythm(v['rhythm'], seed=v['seed'], rr_block_beats=v['rr_block_beats'])
+                what = f'{name} {old} -> {new}' if old != new else f'{name} {new} (set again)'
+                self._event('parameter' if name == 'rr_block_beats' else name, name, old, new,
+                            math.nan if name == 'rhythm' else float(new), 0.0,
+                            f'{what}: RR sequence restarted from seed {v["seed"]} '
+                            f'(block {v["rr_block_beats"]} beats) at the next beat')
                 info_changed = True
             elif name == 'real_time_factor':
                 self._pacing.set_real_time_factor(new)
@@ -442,6 +456,7 @@ class VirtualPatientNode(Node):
     def _provenance(self) -> dict:
         v = self._values
         return {'node': self.get_fully_qualified_name(), 'rhythm': v['rhythm'], 'seed': str(v['seed']),
+                'rr_block_beats': str(v['rr_block_beats']), 'rtol': f'{v["rtol"]:g}',
                 'met': f'{v["met"]:g}', 'resting_heart_rate_bpm': f'{v["resting_heart_rate_bpm"]:g}',
                 'real_time_factor': f'{v["real_time_factor"]:g}', 'epoch_ns': str(self._epoch_ns),
                 'model_version': self._info.model_version, 'parameters_yaml': self._parameters_yaml}

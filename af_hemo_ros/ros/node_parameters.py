@@ -13,9 +13,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.parameter import Parameter
 
-from af_hemo_ros.rhythm import RHYTHM_KINDS
+from af_hemo_ros.model.simulator import DEFAULT_RTOL
+from af_hemo_ros.rhythm import DEFAULT_BLOCK_BEATS, RHYTHM_KINDS
 from af_hemo_ros.ros.pacing import RTF_RANGE
 from af_hemo_ros.ros.setpoints import MET_RANGE, RESTING_HR_RANGE_BPM
+from af_hemo_ros.ros.stream import MAX_RR_BLOCK_BEATS, MIN_RR_BLOCK_BEATS
+
+RTOL_RANGE = (1e-8, 1e-3)    # as `af-hemo study --rtol` (study/runner.py check_rtol)
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -72,7 +76,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('rhythm', 'af', "'af' (irregular EMG RR, passive atria), 'sinus' (regular RR, active "
               "atria) or 'paced' (regular RR at the target rate, passive atria)",
               choices=tuple(RHYTHM_KINDS)),
-    ParamSpec('seed', 0, 'seed of the RR-interval generator', '', 0, 2 ** 32 - 1),
+    ParamSpec('seed', 0, 'seed of the RR-interval generator; setting it (even to its current '
+              'value) restarts the RR sequence from that seed at the next beat', '', 0, 2 ** 32 - 1),
+    ParamSpec('rr_block_beats', DEFAULT_BLOCK_BEATS, 'FFT block length of the AF (and sinus) '
+              'pink-noise RR generator; setting it restarts the RR sequence from seed at the next '
+              'beat. Set it to the run length (warm-up + beats) to draw exactly the RR series of '
+              'an `af-hemo study` run', 'beats', MIN_RR_BLOCK_BEATS, MAX_RR_BLOCK_BEATS),
     ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall-clock second', '', *RTF_RANGE),
     ParamSpec('state_rate_hz', 100.0, 'rate of ~/state (sample_rate_hz must be an integer multiple)',
               'Hz', 1.0, 1000.0),
@@ -88,6 +97,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('recording_dir', './recordings', 'directory for bags started by record or '
               '~/start_recording'),
     ParamSpec('console', False, 'print a one-line summary per beat on stdout'),
+    ParamSpec('rtol', DEFAULT_RTOL, 'relative tolerance of the adaptive integrator (the model '
+              'default is tuned for real time; `af-hemo study` uses 3e-4)', '', *RTOL_RANGE,
+              read_only=True),
     ParamSpec('parameters_file', '', 'model parameter YAML (empty: the shipped calibrated resting '
               'set)', read_only=True),
 )

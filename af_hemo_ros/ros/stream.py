@@ -6,7 +6,13 @@ computes beats with ``Simulator.step_beat`` until the beat containing ``t_target
 returns, in time order, every sample with ``t <= t_target`` not returned before, and every beat
 that ended at or before ``t_target``. Everything requested between two beats (MET, heart rate,
 rhythm, seed, rates, reset) is applied when the next beat is computed, i.e. at the next beat
-boundary.
+boundary; requests made between the same two beats take effect together at that boundary.
+
+RR sequence: ``make_rr_generator(rhythm, seed, rr_block_beats)``. ``set_rhythm`` (a new rhythm,
+seed or block length — or the same ones again) restarts it from the seed at the next beat, so
+from that beat on the RR intervals are exactly ``AFRhythm(seed, block_beats=B,
+overlap_beats=min(256, B // 2)).rr_series(...)``: the series ``af-hemo study`` draws for a run of
+B beats (study/runner.py ``rr_series_for``).
 
 Sample k of a stream at ``sample_rate_hz`` is at ``t = k / sample_rate_hz`` (the model's global
 grid), so indices and stamps are exact integers and never drift. A reset (``~/reset``, or the
@@ -25,7 +31,8 @@ from typing import Callable
 import numpy as np
 
 from af_hemo_ros.model import NumericalInstabilityError, Parameters, Simulator, parameters_at_met
-from af_hemo_ros.rhythm import RHYTHM_KINDS, make_rhythm
+from af_hemo_ros.rhythm import (DEFAULT_BLOCK_BEATS, DEFAULT_OVERLAP_BEATS, RHYTHM_KINDS,
+                                RhythmGenerator, make_rhythm)
 from af_hemo_ros.ros.setpoints import BeatTargets, Setpoints
 
 NS_PER_S = 1_000_000_000
@@ -49,6 +56,28 @@ def check_rates(state_rate_hz: float, sample_rate_hz: float) -> int:
         raise ValueError(f'sample_rate_hz ({sample_rate_hz:g}) must be an integer multiple of '
                          f'state_rate_hz ({state_rate_hz:g})')
     return decimation
+
+
+MIN_RR_BLOCK_BEATS = 16              # rhythm.PinkNoiseStream's smallest block
+MAX_RR_BLOCK_BEATS = 1 << 20         # one FFT of 2^20 beats (~8 MB): ~8 days at 90 bpm
+
+
+def check_rr_block_beats(block_beats) -> int:
+    if (isinstance(block_beats, bool) or not isinstance(block_beats, (int, np.integer))
+            or not MIN_RR_BLOCK_BEATS <= block_beats <= MAX_RR_BLOCK_BEATS):
+        raise ValueError(f'rr_block_beats must be an integer in [{MIN_RR_BLOCK_BEATS}, '
+                         f'{MAX_RR_BLOCK_BEATS}], got {block_beats!r}')
+    return int(block_beats)
+
+
+def make_rr_generator(kind: str, seed: int, block_beats: int = DEFAULT_BLOCK_BEATS) -> RhythmGenerator:
+    """The RR generator of a stream. ``block_beats`` is the pink-noise FFT block (AF and sinus;
+    paced rhythm has no randomness); the crossfade between blocks is min(256, block/2) beats,
+    the rule the study uses for one-block runs, so B = run length reproduces a study run."""
+    if kind == 'paced':
+        return make_rhythm(kind, seed)
+    block = check_rr_block_beats(block_beats)
+    return make_rhythm(kind, seed, block_beats=block, overlap_beats=min(DEFAULT_OVERLAP_BEATS, block // 2))
 
 
 def rhythm_atria_active(kind: str) -> bool:
@@ -125,18 +154,21 @@ class PatientStream:
     (default :class:`Simulator`). The stream starts from the steady state of its start-up
     targets; ``on_restore_start`` is called when a repeated numerical failure makes the stream
     go back to those targets (the node then resets its setpoints and parameters).
+    ``rr_block_beats``: FFT block length of the RR generator (see :func:`make_rr_generator`).
     """
 
     def __init__(self, base_parameters: Parameters, setpoints: Setpoints, rhythm: str, seed: int,
                  state_rate_hz: float, sample_rate_hz: float,
                  simulator_factory: Callable[..., Simulator] = Simulator,
-                 on_restore_start: Callable[[], None] | None = None):
+                 on_restore_start: Callable[[], None] | None = None,
+                 rr_block_beats: int = DEFAULT_BLOCK_BEATS):
         if rhythm not in RHYTHM_KINDS:
             raise ValueError(f'unknown rhythm {rhythm!r}; choose one of {", ".join(RHYTHM_KINDS)}')
         self.base_parameters = base_parameters
         self.setpoints = setpoints
         self.rhythm = rhythm
         self.seed = int(seed)
+        self.rr_block_beats = check_rr_block_beats(rr_block_beats)
         self.state_rate_hz = float(state_rate_hz)
         self.sample_rate_hz = float(sample_rate_hz)
         self.state_decimation = check_rates(self.state_rate_hz, self.sample_rate_hz)
@@ -147,7 +179,7 @@ class PatientStream:
         self.sim = self._steady_simulator(self._start_targets)
         self._applied_met = self._start_targets.met
         self._segment_offset_ns = 0
-        self._generator = make_rhythm(rhythm, seed)
+        self._generator = make_rr_generator(rhythm, self.seed, self.rr_block_beats)
         self._pending_rhythm = False
         self._pending_reset = False
         self._current = None            # BeatResult of the beat being drained
@@ -155,20 +187,35 @@ class PatientStream:
         self._next_row = 0
         self._beat_counter = 0
         self._failures = 0
+        self._hold_before: int | None = None
         self.reached_ns = 0
 
     # ---- requests (applied at the next beat boundary) -----------------------------------------
-    def set_rhythm(self, kind: str, seed: int | None = None) -> None:
+    def set_rhythm(self, kind: str, seed: int | None = None, rr_block_beats: int | None = None) -> None:
+        """Rhythm ``kind`` with the RR sequence restarted from ``seed`` (default: the current
+        one) and block length ``rr_block_beats`` (default: the current one) at the next beat."""
         if kind not in RHYTHM_KINDS:
             raise ValueError(f'unknown rhythm {kind!r}; choose one of {", ".join(RHYTHM_KINDS)}')
+        block = self.rr_block_beats if rr_block_beats is None else check_rr_block_beats(rr_block_beats)
         self.rhythm = kind
         if seed is not None:
             self.seed = int(seed)
+        self.rr_block_beats = block
         self._pending_rhythm = True
 
     def set_rates(self, state_rate_hz: float, sample_rate_hz: float) -> None:
         self.state_decimation = check_rates(state_rate_hz, sample_rate_hz)
         self.state_rate_hz, self.sample_rate_hz = float(state_rate_hz), float(sample_rate_hz)
+
+    def hold_before_beat(self, beat_index: int | None) -> None:
+        """Compute no beat with index >= ``beat_index`` until called again with None: the stream
+        stops at that beat's start (time stands still, nothing is lost). For in-process scripts
+        that must change targets exactly at a given beat boundary (examples/record_protocol.py);
+        the node's pacing then catches up (or drops the backlog if held for over a second)."""
+        if beat_index is not None and (isinstance(beat_index, bool) or not isinstance(beat_index, int)
+                                       or beat_index < 0):
+            raise ValueError(f'beat_index must be a non-negative integer or None, got {beat_index!r}')
+        self._hold_before = beat_index
 
     def request_reset(self) -> None:
         """Circulation back to the steady state of the (then current) targets and the RR
@@ -178,6 +225,12 @@ class PatientStream:
     @property
     def current_beat(self) -> BeatContext | None:
         return self._ctx
+
+    @property
+    def beats_computed(self) -> int:
+        """Beats simulated so far; the next beat computed (the first one a request made now
+        applies to) gets this beat_index."""
+        return self._beat_counter
 
     @property
     def beats_completed(self) -> int:
@@ -197,6 +250,8 @@ class PatientStream:
         while True:
             if self._current is None:
                 if time.monotonic() > deadline:
+                    break
+                if self._hold_before is not None and self._beat_counter >= self._hold_before:
                     break
                 if not self._compute_next_beat(out):
                     failures += 1       # recovered; retry, but never loop on a persistent failure
@@ -232,12 +287,12 @@ class PatientStream:
         t_start_ns = self.boundary_ns()
         targets = self.setpoints.at(t_start_ns / NS_PER_S)
         if self._pending_rhythm:
-            self._generator = make_rhythm(self.rhythm, self.seed)
+            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats)
             self.sim.set_atria_active(rhythm_atria_active(self.rhythm))
             self._pending_rhythm = False
         if self._pending_reset:
             self._pending_reset = False
-            self._generator = make_rhythm(self.rhythm, self.seed)
+            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats)
             self._new_segment(self._steady_simulator(targets), t_start_ns, targets.met)
             t_start_ns = self.boundary_ns()
         elif targets.met != self._applied_met:

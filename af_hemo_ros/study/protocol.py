@@ -6,8 +6,8 @@ HR (SHR) at 70/90/110/130 bpm and AF with the higher resting HR (HHR) at 100/120
 All AF runs share the seed (common random numbers, see runner.py).
 
 Writes into --out: results.json, af_table.{csv,md}, vci_table.{csv,md}, sr_table.{csv,md},
-convergence.{csv,md}, fig3_vci.png, fig4_co_pvn.png; prints the VCI table, the headline and the
-convergence summary.
+convergence.{csv,md}, fig3_vci.png, fig4_co_pvn.png; prints the SR table beside the paper's
+Table 2, the VCI table, the headline and the convergence summary.
 """
 from __future__ import annotations
 
@@ -170,6 +170,7 @@ def run(args) -> int:
             'wall_s': wall, 'beats_per_s': total / wall, 'python': platform.python_version()}
     written = write_outputs(out_dir, data, results, meta)
 
+    print(tables.sr_table(data['sr']).text())
     print(tables.vci_table(data['vci']).text())
     if replicates > 1:
         print(tables.vci_spread_table(data['replicates']).text())

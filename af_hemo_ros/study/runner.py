@@ -38,7 +38,7 @@ PROGRESS_CHUNK_BEATS = 250
 STUDY_RTOL = 3e-4
 """Integrator tolerance of the study commands. The model's default (1e-3) is tuned for real
 time; at 3e-4 the run means move by < 0.1 % and the VCIs by < 0.04 against rtol 3e-5 (measured
-on the SHR/HHR 1/4/8-MET runs, docs/study.md), for ~1.3x the cost."""
+on the SHR/HHR 1/4/8-MET runs, docs/study.md), for ~1.2-1.5x the time of 1e-3."""
 STEADY_STATE_TOL = 1e-5       # relative change of the model's 5-beat window means (its floor)
 STEADY_STATE_MAX_BEATS = 400
 RHYTHMS = ('sinus', 'af')

@@ -1,0 +1,60 @@
+"""The recorded protocol reproduces `af-hemo study` (issue 6): examples/record_protocol.py at
+small N. The node draws the study's RR series at every level (seed restart + rr_block_beats in
+the same set_parameters call as the MET / resting-HR change), so RR and mean RR agree exactly.
+The VCIs differ only because the node goes on from the previous level while the study starts
+each run at its steady state: after the warm-up beats the per-beat values still differ at the
+level of the integrator tolerance (docs/recording.md)."""
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from af_hemo_ros.study.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL
+
+BEATS = 150
+SEED = 1
+# Measured at BEATS = 150 (seed 1, rtol 3e-4): max |dVCI| 0.00333 (P_la,ed at 4 METs), median
+# 9.3e-5, 48/48 relevance marks equal, identical in three runs (every level change lands exactly
+# after warm-up + beats: the example holds the stream at the boundary). The nearest study VCI is
+# 0.0086 from a relevance threshold (P_la,ed at 6 METs, 0.8586; there |dVCI| was 0.00021).
+MAX_ABS_DVCI = 0.004
+MEDIAN_ABS_DVCI = 0.0002
+
+
+def load_example():
+    path = Path(__file__).resolve().parents[1] / 'examples' / 'record_protocol.py'
+    spec = importlib.util.spec_from_file_location('record_protocol_example', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope='module')
+def comparison(tmp_path_factory):
+    example = load_example()
+    out = tmp_path_factory.mktemp('protocol')
+    bag, starts = example.record_protocol(out / 'recordings', BEATS, DEFAULT_WARMUP_BEATS, SEED, STUDY_RTOL,
+                                          rtf=100.0, quiet=True)
+    return example.protocol_comparison(bag, starts, BEATS, DEFAULT_WARMUP_BEATS, SEED, STUDY_RTOL, jobs=1)
+
+
+def test_every_level_records_the_study_rr_series(comparison):
+    levels = comparison['levels']
+    assert len(levels) == 8
+    # every level starts exactly warm-up + beats after the previous one
+    assert comparison['level_first_beat_index'] == [k * (DEFAULT_WARMUP_BEATS + BEATS) for k in range(8)]
+    for name, lv in levels.items():
+        assert lv['beats'] == BEATS, name
+        assert lv['max_abs_rr_diff_s'] == 0.0, name                  # identical RR, beat for beat
+        assert lv['recorded_mean_rr_s'] == pytest.approx(lv['study_mean_rr_s'], rel=0, abs=1e-9), name
+
+
+def test_recorded_vcis_equal_the_study_within_the_warmup_transient(comparison):
+    a = comparison['agreement']
+    assert a['compared'] == 48
+    assert a['max_abs_diff'] < MAX_ABS_DVCI, a
+    assert a['median_abs_diff'] < MEDIAN_ABS_DVCI, a
+    assert a['relevance_equal'] == a['compared'], a
+    # where the margin is smallest (P_la,ed at 6 METs, 0.0086 from 0.85) the two agree closely
+    study, rec = comparison['study']['vci'], comparison['recording']['vci']
+    assert abs(rec['P_laed']['6'] - study['P_laed']['6']) < 0.001
