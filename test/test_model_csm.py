@@ -8,7 +8,9 @@ import pytest
 from af_hemo_ros.model import SIGNAL_NAMES, Simulator
 from af_hemo_ros.model.parameters import ks_parameters
 
-CSM_DIR = Path(__file__).resolve().parents[1].parent / 'shared' / 'data' / 'csm'
+# A copy of ../shared/data/csm (MIT, CirculatorySystemModels.jl) ships with the tests so the
+# regression never depends on the checkout's surroundings.
+CSM_DIR = Path(__file__).resolve().parent / 'data' / 'csm'
 COLUMNS = {'LV_V': 'v_lv', 'RV_V': 'v_rv', 'LA_V': 'v_la', 'RA_V': 'v_ra', 'SAS_S_p': 'p_sas',
            'SAS_L_q': 'q_sas', 'SAT_S_p': 'p_sat', 'SAT_L_q': 'q_sat', 'SVN_C_p': 'p_svn',
            'PAS_S_p': 'p_pas', 'PAS_L_q': 'q_pas', 'PAT_S_p': 'p_pat', 'PAT_L_q': 'q_pat',
@@ -18,7 +20,7 @@ COLUMNS = {'LV_V': 'v_lv', 'RV_V': 'v_rv', 'LA_V': 'v_la', 'RA_V': 'v_ra', 'SAS_
 def _load(name):
     path = CSM_DIR / name
     if not path.is_file():
-        pytest.skip(f'CSM reference data not found at {path} (needs ../shared/data/csm beside the repo)')
+        pytest.fail(f'CSM reference data missing: {path}')
     with open(path) as f:
         rows = list(csv.reader(f))
     return rows[0], np.array(rows[1:], dtype=float)
