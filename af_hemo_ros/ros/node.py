@@ -26,6 +26,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -507,11 +508,22 @@ def _overrides(args: argparse.Namespace, console: bool) -> list[Parameter]:
 
 
 def _spin(ros_argv: list[str], overrides: list[Parameter]) -> int:
-    """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status."""
+    """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status.
+
+    SIGINT and SIGTERM only set a flag that the spin loop checks: a KeyboardInterrupt raised at
+    an arbitrary point inside the executor can leave its work tracking unbalanced, and
+    ``executor.shutdown()`` then waits for ever (seen as a rare hang on Ctrl-C).
+    """
+    stop = {'signal': None}
+
+    def request_stop(signum, _frame):
+        if stop['signal'] is not None:   # a second Ctrl-C while cleaning up: give up at once
+            raise KeyboardInterrupt
+        stop['signal'] = signum
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.context.Context()
-    rclpy.init(args=ros_argv, context=context)    # own context: no rclpy signal handlers
-    # SIGTERM (e.g. from a process manager) stops like Ctrl-C: recordings get finished.
-    previous_sigterm = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    rclpy.init(args=ros_argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor(context=context)
     try:
@@ -520,22 +532,20 @@ def _spin(ros_argv: list[str], overrides: list[Parameter]) -> int:
         except (ParameterException, ValueError) as exc:
             raise ValueError(str(exc)) from None
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while stop['signal'] is None and context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             node.close()
             executor.remove_node(node)
             node.destroy_node()
-        executor.shutdown()
+        executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown(context=context)
-        signal.signal(signal.SIGTERM, previous_sigterm)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
-
-
-def _raise_keyboard_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace) -> int:
