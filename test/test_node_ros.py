@@ -330,6 +330,9 @@ def test_recording_writes_published_messages(ros, patient, tmp_path):
     response = ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='run1'))
     assert response.success, response.message
     assert not ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='x')).success
+    command = ros.publisher(Float64, f'{name}/heart_rate_command')
+    assert ros.spin_until(lambda: command.get_subscription_count() > 0, 10)
+    command.publish(Float64(data=95.0))
     wait_beats(ros, beats, 3)
     stop = ros.call(Trigger, f'{name}/stop_recording', Trigger.Request())
     assert stop.success, stop.message
@@ -345,6 +348,7 @@ def test_recording_writes_published_messages(ros, patient, tmp_path):
     assert counts.get(f'{name}/beat', 0) >= 3
     assert counts.get(f'{name}/info', 0) >= 1
     assert counts.get(f'{name}/events', 0) >= 1          # the 'recording' start event
+    assert counts.get(f'{name}/heart_rate_command', 0) == 1   # commands are kept too
     bad = ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='../x'))
     assert not bad.success and 'invalid' in bad.message
 

@@ -277,7 +277,9 @@ def groups_table(result: dict):
     notes = [f'Groups by (rhythm, resting HR, MET); the first {result["meta"]["skip_beats"]} beats of each '
              'segment skipped. SD: of the continuous signal for P_sas, P_pas, P_pvn; across beats otherwise.']
     if skipped:
-        notes.append(f'Not analysed (too few beats): {", ".join(skipped)}')
+        # ramps make one short group per MET step: list a few, count the rest
+        shown = ', '.join(skipped[:6]) + (f' and {len(skipped) - 6} more' if len(skipped) > 6 else '')
+        notes.append(f'Not analysed (too few beats): {shown}')
     return Table('Recorded groups: mean ± SD', header, rows, csv_header, csv_rows, notes)
 
 

@@ -2,7 +2,8 @@
 
 While active, every message the node publishes on the recorded topics is also written to a
 :class:`~af_hemo_ros.recording.bag.BagRecorder` at its header stamp (``epoch + t_sim``), under
-its fully qualified topic name. No DDS round trip: nothing is lost, even far faster than real
+its fully qualified topic name; so is every ``~/heart_rate_command`` received, at the simulation
+time it arrived. No DDS round trip: nothing is lost, even far faster than real
 time. ``start``/``stop`` return ``(success, message, bag path)`` and never raise for user errors.
 """
 from __future__ import annotations
@@ -48,11 +49,14 @@ class RecordingHook:
         self._recorder, self._names = recorder, names
         return True, f'recording to {recorder.path}', recorder.path
 
-    def write(self, relative_topic: str, msg) -> None:
+    def write(self, relative_topic: str, msg, stamp_ns: int | None = None) -> None:
+        """Write msg at stamp_ns, by default its header stamp (for header-less messages such
+        as the Float64 heart-rate commands the caller passes the stamp)."""
         if self._recorder is None:
             return
         try:
-            self._recorder.write(self._names[relative_topic], msg, _stamp_ns(msg))
+            self._recorder.write(self._names[relative_topic], msg,
+                                 _stamp_ns(msg) if stamp_ns is None else stamp_ns)
         except (OSError, ValueError) as exc:
             # e.g. disk full: stop recording, keep the patient running
             self._node.get_logger().error(f'recording stopped: cannot write to {self.path}: {exc}')

@@ -55,7 +55,8 @@ MAX_LAG_WALL_S = 1.0            # further behind than this: drop the backlog (an
 CATCH_UP_TICKS = 1.0
 # Topics the recorder writes while recording (relative to the node).
 RECORDED_TOPICS = (('~/state', HemodynamicState), ('~/beat', BeatMetrics),
-                   ('~/events', PatientEvent), ('~/info', PatientInfo))
+                   ('~/events', PatientEvent), ('~/info', PatientInfo),
+                   ('~/heart_rate_command', Float64))
 # Setting one of these restarts the RR sequence even when the value does not change.
 RR_RESTART_PARAMETERS = ('seed', 'rr_block_beats')
 
@@ -415,6 +416,7 @@ class VirtualPatientNode(Node):
         self._sync_parameters(met=float(met), resting_heart_rate_bpm=float(hr))
 
     def _on_heart_rate_command(self, msg: Float64) -> None:
+        self._recording.write('~/heart_rate_command', msg, self._stamp_now())   # also if refused
         try:
             started = self._setpoints.command(msg.data, self._stream.reached_ns / NS_PER_S)
         except ValueError as exc:
