@@ -26,14 +26,16 @@ from typing import Callable
 import rclpy
 import rclpy.exceptions
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_namespace import validate_namespace
 from std_msgs.msg import Float64
 
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent
+from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
 
 DEFAULT_PATIENT = '/virtual_patient'
 # The AF RR generator needs a mean rate inside ~49.4..160.8 bpm (rhythm.py); the defaults
@@ -192,20 +194,26 @@ class RateController(Node):
 
 
 def run_controller(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Console-script body: init, spin until Ctrl-C, clean up. Returns the exit status."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = make_node()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, rclpy.exceptions.InvalidParameterValueException,
-            rclpy.exceptions.InvalidNamespaceException) as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Console-script body: init, spin until Ctrl-C / SIGTERM, clean up. Returns the exit status."""
+    with SignalStop() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        context = rclpy.get_default_context()
+        node = None
+        executor = SingleThreadedExecutor()
+        try:
+            node = make_node()
+            executor.add_node(node)
+            spin_until_stopped(executor, context, stop)
+        except ExternalShutdownException:
+            pass
+        except (ValueError, rclpy.exceptions.InvalidParameterValueException,
+                rclpy.exceptions.InvalidNamespaceException) as exc:
+            print(f'error: {exc}', file=sys.stderr)
+            return 2
+        finally:
+            if node is not None:
+                executor.remove_node(node)
+                node.destroy_node()
+            executor.shutdown(timeout_sec=5.0)
+            rclpy.try_shutdown()
     return 0

@@ -18,7 +18,6 @@ import argparse
 import atexit
 import os
 import shlex
-import signal
 import struct
 import sys
 import time
@@ -134,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from af_hemo_ros.ros.spin import SignalStop
+
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration must be positive, got {args.duration}')
     topics = node_topics(args.node, args.waveforms)
@@ -144,12 +145,7 @@ def run(args: argparse.Namespace) -> int:
                            split_bytes=int(args.split_mb * 1024 * 1024), compression=args.compression,
                            min_split_wall_seconds=args.min_split_wall_seconds)
     atexit.register(recorder.close)  # any way out of the process still finishes the file
-    stop = {'signal': None}
-
-    def request_stop(signum, _frame):  # signal-safe: only set a flag; the loop closes the file
-        stop['signal'] = signum
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = SignalStop().install()   # signals only set a flag; the loop closes the file
     context = rclpy.Context()
     rclpy.init(args=getattr(args, 'ros_args', None), context=context,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -163,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
             print(f'recording {recorder.path} ({", ".join(topics)}); Ctrl-C stops', flush=True)
         start = time.monotonic()
         hinted = False
-        while stop['signal'] is None:
+        while not stop.requested:
             elapsed = time.monotonic() - start
             if args.duration is not None and elapsed >= args.duration:
                 break
@@ -180,8 +176,7 @@ def run(args: argparse.Namespace) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        stop.restore()
     if not args.quiet:
         counts = ', '.join(f'{t.rsplit("/", 1)[1]} {n}' for t, n in topic_recorder.counts.items())
         print(f'wrote {recorder.path}: {recorder.message_count} messages ({counts}) in '

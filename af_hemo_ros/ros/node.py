@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import functools
 import math
-import signal
 import sys
 import time
 
@@ -43,6 +42,7 @@ from af_hemo_ros.ros.node_parameters import PARAMETERS, SPECS, integers_to_doubl
 from af_hemo_ros.ros.pacing import NS_PER_S, PacingClock
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
 from af_hemo_ros.ros.setpoints import Setpoints
+from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
 from af_hemo_ros.ros.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
 
 NODE_NAME = 'virtual_patient'
@@ -510,43 +510,28 @@ def _overrides(args: argparse.Namespace, console: bool) -> list[Parameter]:
 
 
 def _spin(ros_argv: list[str], overrides: list[Parameter]) -> int:
-    """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status.
-
-    SIGINT and SIGTERM only set a flag that the spin loop checks: a KeyboardInterrupt raised at
-    an arbitrary point inside the executor can leave its work tracking unbalanced, and
-    ``executor.shutdown()`` then waits for ever (seen as a rare hang on Ctrl-C).
-    """
-    stop = {'signal': None}
-
-    def request_stop(signum, _frame):
-        if stop['signal'] is not None:   # a second Ctrl-C while cleaning up: give up at once
-            raise KeyboardInterrupt
-        stop['signal'] = signum
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = rclpy.context.Context()
-    rclpy.init(args=ros_argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = SingleThreadedExecutor(context=context)
-    try:
+    """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status."""
+    with SignalStop() as stop:
+        context = rclpy.context.Context()
+        rclpy.init(args=ros_argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        node = None
+        executor = SingleThreadedExecutor(context=context)
         try:
-            node = VirtualPatientNode(context=context, parameter_overrides=overrides)
-        except (ParameterException, ValueError) as exc:
-            raise ValueError(str(exc)) from None
-        executor.add_node(node)
-        while stop['signal'] is None and context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except ExternalShutdownException:
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown(timeout_sec=5.0)
-        rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+            try:
+                node = VirtualPatientNode(context=context, parameter_overrides=overrides)
+            except (ParameterException, ValueError) as exc:
+                raise ValueError(str(exc)) from None
+            executor.add_node(node)
+            spin_until_stopped(executor, context, stop)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.close()      # finishes a recording
+                executor.remove_node(node)
+                node.destroy_node()
+            executor.shutdown(timeout_sec=5.0)
+            rclpy.try_shutdown(context=context)
     return 0
 
 
