@@ -175,7 +175,31 @@ def _pink_block(rng: np.random.Generator, n: int, n_standardize: int | None = No
     return (x - head.mean()) / head.std()
 
 
-class PinkNoiseStream:
+class _BufferedStream:
+    """An endless sequence served from refillable blocks, so the output depends only on the
+    seed, not on how many samples each call takes. Subclasses set ``_buffer`` in ``_refill``."""
+
+    _buffer = np.empty(0)
+    _pos = 0
+
+    def _refill(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def take(self, n: int) -> np.ndarray:
+        """The next n samples."""
+        parts = []
+        while n > 0:
+            if self._pos >= self._buffer.size:
+                self._refill()
+                self._pos = 0
+            chunk = self._buffer[self._pos:self._pos + n]
+            self._pos += chunk.size
+            n -= chunk.size
+            parts.append(chunk)
+        return np.concatenate(parts) if parts else np.empty(0)
+
+
+class PinkNoiseStream(_BufferedStream):
     """Endless standardized 1/f Gaussian sequence z_0, z_1, ... from one seed.
 
     It is made of FFT blocks of ``block_beats + overlap_beats`` samples. Block k contributes
@@ -216,38 +240,17 @@ class PinkNoiseStream:
             out[:o] = self._w_old * self._tail + self._w_new * raw[:o]
         self._tail = raw[self.block_beats:]
         self._buffer = out
-        self._pos = 0
-
-    def take(self, n: int) -> np.ndarray:
-        """The next n samples."""
-        parts = []
-        while n > 0:
-            if self._pos >= self._buffer.size:
-                self._refill()
-            chunk = self._buffer[self._pos:self._pos + n]
-            self._pos += chunk.size
-            n -= chunk.size
-            parts.append(chunk)
-        return np.concatenate(parts) if parts else np.empty(0)
 
 
-class _ExponentialStream:
+class _ExponentialStream(_BufferedStream):
     """Endless i.i.d. standard exponential deviates, buffered so call patterns do not matter."""
 
     def __init__(self, rng: np.random.Generator, block: int = DEFAULT_BLOCK_BEATS):
         self._rng, self._block = rng, block
         self._buffer, self._pos = np.empty(0), 0
 
-    def take(self, n: int) -> np.ndarray:
-        parts = []
-        while n > 0:
-            if self._pos >= self._buffer.size:
-                self._buffer, self._pos = self._rng.standard_exponential(self._block), 0
-            chunk = self._buffer[self._pos:self._pos + n]
-            self._pos += chunk.size
-            n -= chunk.size
-            parts.append(chunk)
-        return np.concatenate(parts) if parts else np.empty(0)
+    def _refill(self) -> None:
+        self._buffer = self._rng.standard_exponential(self._block)
 
 
 # --------------------------------------------------------------------------------------------
