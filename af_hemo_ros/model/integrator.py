@@ -179,6 +179,17 @@ def _crossing_fraction(ya, fa, yb, fb, h, i, level, s_lin):
 
 
 @njit(cache=True, error_model='numpy')
+def _step_moments(y, f0, yb, fb, i, ref, hh, c2):
+    """Integrals of (x - ref) and (x - ref)^2 over one step of length hh for state i, exact
+    for the cubic Hermite interpolant (c2 = hh^2 / 12). Pressures are integrated as deviations
+    from their beat-start value: no cancellation in the variance of a slow signal like p_pvn."""
+    a = y[i] - ref
+    b = yb[i] - ref
+    return (0.5 * hh * (a + b) + c2 * (f0[i] - fb[i]),
+            0.5 * hh * (a * a + b * b) + c2 * 2.0 * (a * f0[i] - b * fb[i]))
+
+
+@njit(cache=True, error_model='numpy')
 def _all_finite(y):
     for i in range(y.shape[0]):
         if not math.isfinite(y[i]):
@@ -567,32 +578,26 @@ def integrate_beat(y, t_start, rr, prm, timing, atria_active, pw, carry, sample_
         dplv_a = dE_lv_a * (y[I_VLV] - V0_lv) + E_lv_a * f0[I_VLV]
         dplv_b = dE_lv_b * (yb[I_VLV] - V0_lv) + E_lv_b * fb[I_VLV]
         int_plv += 0.5 * hh * (plv_a + plv_b) + c2 * (dplv_a - dplv_b)
-        # pressures are integrated as deviations from their beat-start value (no cancellation
-        # in the variance of a slowly varying signal such as p_pvn)
-        a_ = y[I_PSAS] - ref_sas
-        b_ = yb[I_PSAS] - ref_sas
-        int_psas += 0.5 * hh * (a_ + b_) + c2 * (f0[I_PSAS] - fb[I_PSAS])
-        int_psas2 += 0.5 * hh * (a_ * a_ + b_ * b_) + c2 * 2.0 * (a_ * f0[I_PSAS] - b_ * fb[I_PSAS])
-        psas_max = max(psas_max, yb[I_PSAS])
-        psas_min = min(psas_min, yb[I_PSAS])
-        if n_steps == 1:
+        m1, m2 = _step_moments(y, f0, yb, fb, I_PSAS, ref_sas, hh, c2)
+        int_psas += m1
+        int_psas2 += m2
+        m1, m2 = _step_moments(y, f0, yb, fb, I_PPAS, ref_pas, hh, c2)
+        int_ppas += m1
+        int_ppas2 += m2
+        m1, m2 = _step_moments(y, f0, yb, fb, I_PPVN, ref_pvn, hh, c2)
+        int_ppvn += m1
+        int_ppvn2 += m2
+        if n_steps == 1:   # the beat's first point counts too
             psas_max = max(psas_max, y[I_PSAS])
             psas_min = min(psas_min, y[I_PSAS])
-        a_ = y[I_PPAS] - ref_pas
-        b_ = yb[I_PPAS] - ref_pas
-        int_ppas += 0.5 * hh * (a_ + b_) + c2 * (f0[I_PPAS] - fb[I_PPAS])
-        int_ppas2 += 0.5 * hh * (a_ * a_ + b_ * b_) + c2 * 2.0 * (a_ * f0[I_PPAS] - b_ * fb[I_PPAS])
-        ppas_max = max(ppas_max, yb[I_PPAS])
-        ppas_min = min(ppas_min, yb[I_PPAS])
-        if n_steps == 1:
             ppas_max = max(ppas_max, y[I_PPAS])
             ppas_min = min(ppas_min, y[I_PPAS])
             vlv_max = max(vlv_max, y[I_VLV])
             vlv_min = min(vlv_min, y[I_VLV])
-        a_ = y[I_PPVN] - ref_pvn
-        b_ = yb[I_PPVN] - ref_pvn
-        int_ppvn += 0.5 * hh * (a_ + b_) + c2 * (f0[I_PPVN] - fb[I_PPVN])
-        int_ppvn2 += 0.5 * hh * (a_ * a_ + b_ * b_) + c2 * 2.0 * (a_ * f0[I_PPVN] - b_ * fb[I_PPVN])
+        psas_max = max(psas_max, yb[I_PSAS])
+        psas_min = min(psas_min, yb[I_PSAS])
+        ppas_max = max(ppas_max, yb[I_PPAS])
+        ppas_min = min(ppas_min, yb[I_PPAS])
         vlv_max = max(vlv_max, yb[I_VLV])
         vlv_min = min(vlv_min, yb[I_VLV])
         # PV work by Simpson on the Hermite interpolant of V_lv (p_lv follows from V_lv and E)
