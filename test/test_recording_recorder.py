@@ -145,6 +145,10 @@ def test_sigterm_finishes_a_complete_bag(tmp_path, patient):
     proc = start_recorder(tmp_path)
     bag = tmp_path / 'live'
     assert wait_for(lambda: finished_files(bag) >= 3), "no split files appeared"
+    # Splits follow the stamps: the latched ~/info carries the fake patient's start time, so the
+    # first splits can come within a few states of the subscription matching. Record on for a
+    # second of wall time (500 states at 5x) before stopping.
+    time.sleep(1.0)
     out, err = stop(proc, signal.SIGTERM)
     assert proc.returncode == 0, err
     assert 'Traceback' not in err and 'wrote ' in out
