@@ -27,7 +27,7 @@ setup(
         'console_scripts': [
             'af-hemo = af_hemo_ros.cli:main',
             'virtual_patient = af_hemo_ros.ros.node:main',
-            'recorder = af_hemo_ros.recording.recorder_node:main',
+            'recorder = af_hemo_ros.ros.recorder_node:main',
             'fixed_rate_controller = af_hemo_ros.controllers.fixed_rate:main',
             'shr_rule_controller = af_hemo_ros.controllers.shr_rule:main',
             'pvn_pi_controller = af_hemo_ros.controllers.pvn_pi:main',

@@ -11,23 +11,20 @@ import importlib
 import sys
 
 from af_hemo_ros import __version__
+from af_hemo_ros.errors import CliError  # noqa: F401  (re-exported: CliError has lived here)
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     'run': ('af_hemo_ros.ros.node', 'run the virtual-patient node with a live summary (Ctrl-C stops)'),
     'validate': ('af_hemo_ros.model.validation', 'sinus-rhythm check against the paper\'s Table 2'),
     'calibrate': ('af_hemo_ros.model.calibration', 'fit the unknown resting parameters on Table 2, 1 MET'),
-    'simulate': ('af_hemo_ros.study.simulate', 'simulate one configuration and print its 16 variables'),
-    'study': ('af_hemo_ros.study.protocol', 'run the paper\'s 12-run protocol: tables, VCI, figures'),
-    'sensitivity': ('af_hemo_ros.study.sensitivity', 'the paper\'s +/-5%% parameter sensitivity check'),
-    'record': ('af_hemo_ros.recording.recorder_node', 'record the patient\'s topics to an MCAP bag'),
-    'analyze': ('af_hemo_ros.recording.analyze', 'VCI analysis of recorded MCAP sessions'),
+    'simulate': ('af_hemo_ros.analysis.simulate', 'simulate one configuration and print its 16 variables'),
+    'study': ('af_hemo_ros.analysis.protocol', 'run the paper\'s 12-run protocol: tables, VCI, figures'),
+    'sensitivity': ('af_hemo_ros.analysis.sensitivity', 'the paper\'s +/-5%% parameter sensitivity check'),
+    'record': ('af_hemo_ros.ros.recorder_node', 'record the patient\'s topics to an MCAP bag'),
+    'analyze': ('af_hemo_ros.analysis.analyze', 'VCI analysis of recorded MCAP sessions'),
     'scenario': ('af_hemo_ros.controllers.scenario', 'run a closed-loop scenario file and score it'),
 }
-
-
-class CliError(Exception):
-    """A user-facing error: printed as one line, exit status 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:

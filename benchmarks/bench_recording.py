@@ -28,7 +28,7 @@ from rclpy.qos import QoSProfile
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState
 
 from af_hemo_ros.model import SIGNAL_NAMES
-from af_hemo_ros.recording.analyze import read_beats
+from af_hemo_ros.analysis.analyze import read_beats
 from af_hemo_ros.recording.bag import BagRecorder
 
 T0 = 1_765_000_000_000_000_000

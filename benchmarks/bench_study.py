@@ -13,8 +13,8 @@ import sys
 import tempfile
 import time
 
-from af_hemo_ros.study.protocol import assemble, protocol_specs, write_outputs
-from af_hemo_ros.study.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many
+from af_hemo_ros.analysis.protocol import assemble, protocol_specs, write_outputs
+from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many
 
 
 def main(argv=None) -> int:

@@ -42,14 +42,14 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from af_hemo_ros.recording.analyze import analyse, read_beats
+from af_hemo_ros.analysis.analyze import analyse, read_beats
 from af_hemo_ros.ros.node import VirtualPatientNode
-from af_hemo_ros.study.protocol import DEFAULT_SEED, protocol_specs
-from af_hemo_ros.study.results_io import write_json
-from af_hemo_ros.study.runner import (DEFAULT_WARMUP_BEATS, STUDY_RTOL, check_beats, check_jobs, check_rtol,
+from af_hemo_ros.analysis.protocol import DEFAULT_SEED, protocol_specs
+from af_hemo_ros.analysis.results_io import write_json
+from af_hemo_ros.analysis.runner import (DEFAULT_WARMUP_BEATS, STUDY_RTOL, check_beats, check_jobs, check_rtol,
                                       check_seed, default_jobs, rr_series_for, run_many)
-from af_hemo_ros.study.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
-from af_hemo_ros.study.vci import RELEVANT_HIGH, RELEVANT_LOW, compute_vci, is_relevant
+from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
+from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, compute_vci, is_relevant
 
 SERIES_HR = (('SHR', 70.0), ('HHR', 100.0))    # resting heart rates of the paper's two AF series
 DEFAULT_BEATS = 1000

@@ -72,7 +72,7 @@ def test_shr_rule_follows_the_met(tmp_path):
 def model_pvn_at_8_mets(mean_hr_bpm, beats=300):
     """Time-averaged beat-mean P_pvn of the AF patient at 8 METs and a fixed mean rate (model only)."""
     from af_hemo_ros.model import Simulator, default_parameters, parameters_at_met
-    from af_hemo_ros.rhythm import make_rhythm
+    from af_hemo_ros.patient.rhythm import make_rhythm
     sim = Simulator(parameters_at_met(default_parameters(), 8.0), atria_active=False)
     sim.run_beats(np.full(100, 60.0 / mean_hr_bpm))                 # settle
     rr = make_rhythm('af', seed=SEED).rr_series(mean_hr_bpm, beats)

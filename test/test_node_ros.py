@@ -356,7 +356,7 @@ def test_recording_writes_published_messages(ros, patient, tmp_path):
 def test_one_parameter_call_restarts_the_rr_sequence_with_the_met_change(ros, patient):
     """met + resting HR + seed + rr_block_beats in one call: from one beat on, the study's RR
     series of that run, beat for beat; setting the same seed again restarts it again."""
-    from af_hemo_ros.study.runner import RunSpec, rr_series_for
+    from af_hemo_ros.analysis.runner import RunSpec, rr_series_for
     node, name = patient(real_time_factor=100.0, seed=2)
     beats = ros.subscribe(BeatMetrics, f'{name}/beat')
     events = ros.subscribe(PatientEvent, f'{name}/events')

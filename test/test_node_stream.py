@@ -10,9 +10,9 @@ import pytest
 from af_hemo_ros.model import (NumericalInstabilityError, Simulator, default_parameters,
                                exercise_heart_rate)
 from af_hemo_ros.ros import conversion
-from af_hemo_ros.ros.pacing import PacingClock
-from af_hemo_ros.ros.setpoints import LinearRamp, Setpoints
-from af_hemo_ros.ros.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
+from af_hemo_ros.patient.pacing import PacingClock
+from af_hemo_ros.patient.setpoints import LinearRamp, Setpoints
+from af_hemo_ros.patient.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
 
 NS = 1_000_000_000
 EPOCH_NS = 1_700_000_000 * NS
@@ -265,8 +265,8 @@ def test_reset_restarts_circulation_and_keeps_time_running():
 # RR sequence restarts (seed / rr_block_beats): the study's run series, beat for beat
 # ---------------------------------------------------------------------------------------------
 def test_rr_restart_with_met_change_reproduces_the_study_series_beat_for_beat():
-    from af_hemo_ros.rhythm import AFRhythm
-    from af_hemo_ros.study.runner import RunSpec, rr_series_for
+    from af_hemo_ros.patient.rhythm import AFRhythm
+    from af_hemo_ros.analysis.runner import RunSpec, rr_series_for
     stream = make_stream()
     _, before, _ = drain(stream, 3.0, step_s=0.5)
     # requested between two beats: all take effect together at the next beat boundary
@@ -297,7 +297,7 @@ def test_setting_the_same_seed_again_restarts_the_sequence():
 
 
 def test_rr_block_beats_is_validated_and_a_bad_value_changes_nothing():
-    from af_hemo_ros.ros.stream import check_rr_block_beats, make_rr_generator
+    from af_hemo_ros.patient.stream import check_rr_block_beats, make_rr_generator
     stream = make_stream()
     for bad in (15, 1 << 21, 100.5, True, '200'):
         with pytest.raises(ValueError):
@@ -337,7 +337,7 @@ def test_hold_before_beat_stops_at_that_boundary_and_loses_nothing():
     stream.hold_before_beat(None)
     more_blocks, more, _ = drain_beats(stream, 3)
     assert more[0].beat.beat_index == 3 and more[0].beat.t_start_ns == beats[-1].beat.t_end_ns
-    from af_hemo_ros.rhythm import AFRhythm
+    from af_hemo_ros.patient.rhythm import AFRhythm
     assert more[0].beat.rr_s == AFRhythm(9).rr_series(70.0, 1)[0]
     idx, _ = indices_and_times(blocks + more_blocks)
     assert np.all(np.diff(idx) == 1)                                    # no sample lost or repeated

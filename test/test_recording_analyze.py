@@ -12,11 +12,11 @@ from af_hemo_msgs.msg import BeatMetrics
 
 from af_hemo_ros.model import Simulator
 from af_hemo_ros.model.metrics import METRIC_NAMES, summarize
-from af_hemo_ros.recording.analyze import analyse, group_beats, read_beats
+from af_hemo_ros.analysis.analyze import analyse, group_beats, read_beats
 from af_hemo_ros.recording.bag import BagRecorder
-from af_hemo_ros.study.runner import RunSpec, build_parameters, rr_series_for
-from af_hemo_ros.study.variables import RESULT_KEYS, series_hr_bpm
-from af_hemo_ros.study.vci import compute_vci
+from af_hemo_ros.analysis.runner import RunSpec, build_parameters, rr_series_for
+from af_hemo_ros.analysis.variables import RESULT_KEYS, series_hr_bpm
+from af_hemo_ros.analysis.vci import compute_vci
 
 T0 = 1_765_000_000_000_000_000
 BEATS, WARMUP, SEED = 20, 4, 3
@@ -201,7 +201,7 @@ def test_max_beats_caps_each_group_like_study_beats(protocol):
 
 
 def test_interleaved_streams_keep_their_own_segments():
-    from af_hemo_ros.recording.analyze import BeatTable
+    from af_hemo_ros.analysis.analyze import BeatTable
     n = 20
     cols = {'rhythm': ['af'] * n, 'resting_heart_rate_bpm': [70.0] * n, 'met': [4.0] * n,
             'beat_index': [i // 2 for i in range(n)], 'sv': [float(i) for i in range(n)]}

@@ -17,7 +17,7 @@ from std_msgs.msg import Float64, Header
 
 from af_hemo_ros.recording import schema
 from af_hemo_ros.recording.bag import BagRecorder, RecordingExistsError, header_stamp_ns
-from af_hemo_ros.recording.qos import offered_qos_profiles_string, qos_to_dict
+from af_hemo_ros.recording.qos_yaml import offered_qos_profiles_string, qos_to_dict
 from af_hemo_ros.recording.reader import RecordingReader, RecoveryWarning
 
 SHARE = Path(sys.prefix) / 'share'

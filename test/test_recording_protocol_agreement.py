@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from af_hemo_ros.study.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL
+from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL
 
 BEATS = 150
 SEED = 1

@@ -22,7 +22,7 @@ from rclpy.serialization import deserialize_message
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, PatientInfo
 
 from af_hemo_ros.recording.reader import RecordingReader, RecoveryWarning
-from af_hemo_ros.recording.recorder_node import node_topics, stamp_from_cdr_header
+from af_hemo_ros.ros.recorder_node import node_topics, stamp_from_cdr_header
 
 NODE = '/fake_patient'
 T0 = 1_765_000_000_000_000_000
@@ -93,7 +93,7 @@ def patient():
 
 
 def start_recorder(out, *extra):
-    cmd = [sys.executable, '-m', 'af_hemo_ros.recording.recorder_node', '--out', str(out),
+    cmd = [sys.executable, '-m', 'af_hemo_ros.ros.recorder_node', '--out', str(out),
            '--name', 'live', '--node', NODE, '--split-seconds', '1', '--min-split-wall-seconds', '0',
            *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -201,10 +201,10 @@ def test_duration_stops_by_itself_and_bad_name_is_refused(tmp_path, patient):
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert len(list(RecordingReader(str(tmp_path / 'live')).messages())) > 0
-    bad = subprocess.run([sys.executable, '-m', 'af_hemo_ros.recording.recorder_node', '--out', str(tmp_path),
+    bad = subprocess.run([sys.executable, '-m', 'af_hemo_ros.ros.recorder_node', '--out', str(tmp_path),
                           '--name', '../escape'], capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and 'invalid recording name' in bad.stderr and 'Traceback' not in bad.stderr
-    again = subprocess.run([sys.executable, '-m', 'af_hemo_ros.recording.recorder_node', '--out', str(tmp_path),
+    again = subprocess.run([sys.executable, '-m', 'af_hemo_ros.ros.recorder_node', '--out', str(tmp_path),
                             '--name', 'live'], capture_output=True, text=True, timeout=30)
     assert again.returncode == 2 and 'already exists' in again.stderr
     assert sorted(os.listdir(tmp_path)) == ['live']

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
-from af_hemo_ros.rhythm import (
+from af_hemo_ros.patient.rhythm import (
     AF_CV, AFRhythm, PacedRhythm, PinkNoiseStream, SinusRhythm, af_feasible_hr_range_bpm,
     af_rr_parameters, emg_skewness, make_rhythm,
 )

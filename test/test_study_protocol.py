@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip('af_hemo_ros.model.simulator')
 
 from af_hemo_ros.cli import main  # noqa: E402
-from af_hemo_ros.study.variables import RESULT_KEYS  # noqa: E402
-from af_hemo_ros.study.vci import compute_vci  # noqa: E402
+from af_hemo_ros.analysis.variables import RESULT_KEYS  # noqa: E402
+from af_hemo_ros.analysis.vci import compute_vci  # noqa: E402
 
 STUDY_FILES = ['results.json', 'af_table.csv', 'af_table.md', 'vci_table.csv', 'vci_table.md',
                'sr_table.csv', 'sr_table.md', 'convergence.csv', 'convergence.md',
@@ -167,7 +167,7 @@ def test_sensitivity_subset(tmp_path, capsys):
 
 
 def test_worker_failure_is_reported_and_workers_stop():
-    from af_hemo_ros.study.runner import RunFailed, RunSpec, run_many
+    from af_hemo_ros.analysis.runner import RunFailed, RunSpec, run_many
     good = RunSpec('good', 'af', 1.0, 70.0, beats=10, warmup=2)
     bad = RunSpec('bad', 'af', 1.0, 70.0, beats=10, warmup=2, overrides=(('no_such_parameter', 1.05),))
     with pytest.raises(RunFailed, match="run 'bad' failed"):

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from af_hemo_ros.study import plots, tables
-from af_hemo_ros.study.reference import table2, table2_heart_rates_bpm
-from af_hemo_ros.study.results_io import json_safe, write_json
-from af_hemo_ros.study.variables import RESULT_KEYS, VARIABLES
-from af_hemo_ros.study.vci import compute_vci
+from af_hemo_ros.analysis import plots, tables
+from af_hemo_ros.analysis.reference import table2, table2_heart_rates_bpm
+from af_hemo_ros.analysis.results_io import json_safe, write_json
+from af_hemo_ros.analysis.variables import RESULT_KEYS, VARIABLES
+from af_hemo_ros.analysis.vci import compute_vci
 
 
 def summary(mean, sd=1.0):
@@ -117,7 +117,7 @@ def test_figures_are_written(af, tmp_path):
 
 
 def test_fig3_marker_code():
-    from af_hemo_ros.study.vci import RISE_BOTH, FALL_BOTH, RISE_SHR_FALL_HHR, FALL_SHR_RISE_HHR
+    from af_hemo_ros.analysis.vci import RISE_BOTH, FALL_BOTH, RISE_SHR_FALL_HHR, FALL_SHR_RISE_HHR
     assert plots.MARKER_STYLE[RISE_BOTH][1:] == ('black', 'black')
     assert plots.MARKER_STYLE[FALL_BOTH][1:] == ('white', 'white')
     assert plots.MARKER_STYLE[RISE_SHR_FALL_HHR] == ('left', 'black', 'white')

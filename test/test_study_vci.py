@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from af_hemo_ros.study import statistics
-from af_hemo_ros.study.variables import RESULT_KEYS, check_summary, series_hr_bpm
-from af_hemo_ros.study.vci import (
+from af_hemo_ros.analysis import statistics
+from af_hemo_ros.analysis.variables import RESULT_KEYS, check_summary, series_hr_bpm
+from af_hemo_ros.analysis.vci import (
     FALL_BOTH, FALL_SHR_RISE_HHR, NO_CHANGE, RISE_BOTH, RISE_SHR_FALL_HHR, compute_vci, direction,
     directions, headline, is_relevant, vci_value,
 )
@@ -129,9 +129,9 @@ def test_half_split_drift():
 
 
 def test_replicate_spread_and_protocol_specs():
-    from af_hemo_ros.study.protocol import assemble, protocol_specs, replicate_spread
-    from af_hemo_ros.study.runner import RunResult
-    from af_hemo_ros.study.tables import vci_spread_table
+    from af_hemo_ros.analysis.protocol import assemble, protocol_specs, replicate_spread
+    from af_hemo_ros.analysis.runner import RunResult
+    from af_hemo_ros.analysis.tables import vci_spread_table
 
     specs = protocol_specs(beats=100, warmup=10, seed=7, replicates=3)
     assert len(specs) == 12 + 2 * 8
@@ -159,8 +159,8 @@ def test_replicate_spread_and_protocol_specs():
 
 
 def test_replicate_mean_spread():
-    from af_hemo_ros.study.protocol import protocol_specs, replicate_spread, worst_mean_spread
-    from af_hemo_ros.study.runner import RunResult
+    from af_hemo_ros.analysis.protocol import protocol_specs, replicate_spread, worst_mean_spread
+    from af_hemo_ros.analysis.runner import RunResult
     specs = protocol_specs(beats=100, warmup=10, seed=1, replicates=2)
     results = []
     for s in specs:

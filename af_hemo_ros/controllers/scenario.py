@@ -22,11 +22,11 @@ from pathlib import Path
 
 import yaml
 
-from af_hemo_ros.cli import CliError
+from af_hemo_ros.errors import CliError
 from af_hemo_ros.controllers import scorecard
 # The patient's own limits (ROS-free modules), checked here before anything starts.
-from af_hemo_ros.ros.pacing import RTF_RANGE
-from af_hemo_ros.ros.setpoints import MET_RANGE
+from af_hemo_ros.patient.pacing import RTF_RANGE
+from af_hemo_ros.patient.setpoints import MET_RANGE
 
 # Built-in controllers: scenario 'type' -> "module:Class".
 CONTROLLERS = {

@@ -34,7 +34,7 @@ import mcap
 from mcap.writer import CompressionType, Writer
 
 from af_hemo_ros import __version__
-from af_hemo_ros.recording.qos import offered_qos_profiles_string, qos_to_dict
+from af_hemo_ros.recording.qos_yaml import offered_qos_profiles_string, qos_to_dict
 from af_hemo_ros.recording.schema import message_definition, type_hash, type_name_of
 from af_hemo_ros.recording.yaml_emit import emit_block
 

@@ -1,5 +1,5 @@
-"""The virtual_patient ROS 2 node (rclpy): pacing, topics, parameters, services, console.
+"""ROS 2 (rclpy) adapters: the virtual_patient node, the standalone recorder, message conversion.
 
-ROS-free parts (``pacing``, ``setpoints``, ``stream``) can be used and tested without rclpy;
-``node`` wires them to ROS. See docs/node.md.
+The ROS-free parts the node drives live in ``af_hemo_ros.patient``; storage in
+``af_hemo_ros.recording``. See docs/node.md.
 """

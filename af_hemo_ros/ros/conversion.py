@@ -20,7 +20,7 @@ from std_msgs.msg import Header
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, PatientInfo, WaveformChunk
 from af_hemo_ros import __version__
 from af_hemo_ros.model import METRIC_NAMES, SIGNAL_NAMES, SIGNAL_UNITS, Parameters
-from af_hemo_ros.ros.stream import BeatContext, SampleBlock
+from af_hemo_ros.patient.stream import BeatContext, SampleBlock
 
 NS_PER_S = 1_000_000_000
 

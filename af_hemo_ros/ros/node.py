@@ -1,7 +1,7 @@
 """The ``virtual_patient`` node: a real-time-paced virtual AF patient on ROS 2.
 
-One steady-clock timer (100 Hz) asks the :class:`~af_hemo_ros.ros.pacing.PacingClock` where
-simulation time should be, lets the :class:`~af_hemo_ros.ros.stream.PatientStream` compute
+One steady-clock timer (100 Hz) asks the :class:`~af_hemo_ros.patient.pacing.PacingClock` where
+simulation time should be, lets the :class:`~af_hemo_ros.patient.stream.PatientStream` compute
 whole beats ahead and publishes every sample that came due, stamped ``epoch + t_sim``.
 Parameters, services and ``~/heart_rate_command`` only set targets (O(ms)); the stream applies
 them at the next beat boundary. See docs/node.md for the interface.
@@ -34,16 +34,16 @@ from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, Patien
 from af_hemo_msgs.srv import SetExercise, SetHeartRate, StartRecording
 from af_hemo_ros.model import (Simulator, default_parameters, exercise_heart_rate,
                                load_parameters)
-from af_hemo_ros.rhythm import RHYTHM_KINDS
+from af_hemo_ros.patient.rhythm import RHYTHM_KINDS
 from af_hemo_ros.ros import conversion
 from af_hemo_ros.ros.bag_hook import RecordingHook
 from af_hemo_ros.ros.console import HEADER, ConsoleSummary
 from af_hemo_ros.ros.node_parameters import PARAMETERS, SPECS, integers_to_doubles
-from af_hemo_ros.ros.pacing import NS_PER_S, PacingClock
+from af_hemo_ros.patient.pacing import NS_PER_S, PacingClock
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
-from af_hemo_ros.ros.setpoints import Setpoints
+from af_hemo_ros.patient.setpoints import Setpoints
 from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
-from af_hemo_ros.ros.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
+from af_hemo_ros.patient.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
 
 NODE_NAME = 'virtual_patient'
 TICK_HZ = 100.0                 # pacing timer (steady clock)

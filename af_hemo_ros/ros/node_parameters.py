@@ -14,12 +14,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.parameter import Parameter
 
 from af_hemo_ros.model.simulator import DEFAULT_RTOL
-from af_hemo_ros.rhythm import DEFAULT_BLOCK_BEATS, RHYTHM_KINDS
-from af_hemo_ros.ros.pacing import RTF_RANGE
-from af_hemo_ros.ros.setpoints import MET_RANGE, RESTING_HR_RANGE_BPM
-from af_hemo_ros.ros.stream import MAX_RR_BLOCK_BEATS, MIN_RR_BLOCK_BEATS
+from af_hemo_ros.patient.rhythm import DEFAULT_BLOCK_BEATS, RHYTHM_KINDS
+from af_hemo_ros.patient.pacing import RTF_RANGE
+from af_hemo_ros.patient.setpoints import MET_RANGE, RESTING_HR_RANGE_BPM
+from af_hemo_ros.patient.stream import MAX_RR_BLOCK_BEATS, MIN_RR_BLOCK_BEATS
 
-RTOL_RANGE = (1e-8, 1e-3)    # as `af-hemo study --rtol` (study/runner.py check_rtol)
+RTOL_RANGE = (1e-8, 1e-3)    # as `af-hemo study --rtol` (analysis/runner.py check_rtol)
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}

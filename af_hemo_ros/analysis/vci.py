@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from af_hemo_ros.study.variables import BY_KEY, EXERCISE_GRADES, RESULT_KEYS, REST
+from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, RESULT_KEYS, REST
 
 RELEVANT_HIGH = 1.15
 RELEVANT_LOW = 0.85

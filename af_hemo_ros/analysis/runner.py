@@ -1,7 +1,7 @@
 """Run configurations (one rhythm, MET level, mean heart rate) and run many of them on all cores.
 
 One run = build the parameter set at the MET level, start the simulator from its steady state,
-generate the RR series (warm-up + kept beats) with :mod:`af_hemo_ros.rhythm`, integrate with the
+generate the RR series (warm-up + kept beats) with :mod:`af_hemo_ros.patient.rhythm`, integrate with the
 model's ``run_beats`` fast path (in chunks, to report progress), drop the warm-up beats and
 summarize the rest with the model's ``summarize`` (16 variables, mean and SD), plus the
 half-split drift of every mean (convergence).
@@ -13,7 +13,7 @@ RR follows each run's mean rate (common random numbers), so differences between 
 is what the VCI measures — are not blurred by different random draws.
 
 Parallel runs use worker processes that are fresh interpreters (``python -m
-af_hemo_ros.study.worker``, the safe equivalent of the 'spawn' start method for numba), fed one
+af_hemo_ros.analysis.worker``, the safe equivalent of the 'spawn' start method for numba), fed one
 run at a time over a pipe; the model's kernels are compiled with numba ``cache=True`` so the
 workers load them from disk.
 """
@@ -30,8 +30,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from af_hemo_ros.rhythm import DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
-from af_hemo_ros.study.statistics import half_split_drift, slice_beats
+from af_hemo_ros.patient.rhythm import DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
+from af_hemo_ros.analysis.statistics import half_split_drift, slice_beats
 
 DEFAULT_WARMUP_BEATS = 50
 PROGRESS_CHUNK_BEATS = 250
@@ -237,7 +237,7 @@ def run_many(specs: list[RunSpec], jobs: int, progress_bar=None) -> list[RunResu
     """Run all specs, longest simulated time first (load balance); results in spec order.
 
     jobs = 1 runs in this process. Otherwise ``jobs`` worker processes (fresh interpreters
-    running af_hemo_ros.study.worker, so numba starts clean and no multiprocessing helper
+    running af_hemo_ros.analysis.worker, so numba starts clean and no multiprocessing helper
     process outlives the call) take one run at a time; all are stopped before returning.
     ``progress_bar.update(n_beats)`` is called as beats complete.
     """
@@ -257,7 +257,7 @@ def run_many(specs: list[RunSpec], jobs: int, progress_bar=None) -> list[RunResu
     sel = selectors.DefaultSelector()
     try:
         for _ in range(min(jobs, len(specs))):
-            proc = subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.study.worker'],
+            proc = subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.analysis.worker'],
                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
             workers.append(proc)
             pending_text[proc.pid] = b''

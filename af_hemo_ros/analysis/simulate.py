@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import argparse
 
-from af_hemo_ros.study.outdir import check_output_file
-from af_hemo_ros.study.progress import ProgressBar
-from af_hemo_ros.study.results_io import write_json
-from af_hemo_ros.study.runner import (
+from af_hemo_ros.analysis.outdir import check_output_file
+from af_hemo_ros.analysis.progress import ProgressBar
+from af_hemo_ros.analysis.results_io import write_json
+from af_hemo_ros.analysis.runner import (
     DEFAULT_WARMUP_BEATS, RHYTHMS, RunSpec, add_solver_argument, check_beats, check_hr, check_met,
     check_rtol, check_seed, run_one,
 )
-from af_hemo_ros.study.statistics import worst_drift
-from af_hemo_ros.study.tables import summary_table
+from af_hemo_ros.analysis.statistics import worst_drift
+from af_hemo_ros.analysis.tables import summary_table
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,7 @@
 """The patient as a stream: whole beats computed ahead, samples handed out as they come due.
 
 ROS-free. :class:`PatientStream` owns the :class:`~af_hemo_ros.model.Simulator`, the RR
-generator and the :class:`~af_hemo_ros.ros.setpoints.Setpoints`. ``advance(t_target_ns)``
+generator and the :class:`~af_hemo_ros.patient.setpoints.Setpoints`. ``advance(t_target_ns)``
 computes beats with ``Simulator.step_beat`` until the beat containing ``t_target`` exists and
 returns, in time order, every sample with ``t <= t_target`` not returned before, and every beat
 that ended at or before ``t_target``. Everything requested between two beats (MET, heart rate,
@@ -12,7 +12,7 @@ RR sequence: ``make_rr_generator(rhythm, seed, rr_block_beats)``. ``set_rhythm``
 seed or block length — or the same ones again) restarts it from the seed at the next beat, so
 from that beat on the RR intervals are exactly ``AFRhythm(seed, block_beats=B,
 overlap_beats=min(256, B // 2)).rr_series(...)``: the series ``af-hemo study`` draws for a run of
-B beats (study/runner.py ``rr_series_for``).
+B beats (analysis/runner.py ``rr_series_for``).
 
 Sample k of a stream at ``sample_rate_hz`` is at ``t = k / sample_rate_hz`` (the model's global
 grid), so indices and stamps are exact integers and never drift. A reset (``~/reset``, or the
@@ -31,9 +31,9 @@ from typing import Callable
 import numpy as np
 
 from af_hemo_ros.model import NumericalInstabilityError, Parameters, Simulator, parameters_at_met
-from af_hemo_ros.rhythm import (DEFAULT_BLOCK_BEATS, DEFAULT_OVERLAP_BEATS, RHYTHM_KINDS,
+from af_hemo_ros.patient.rhythm import (DEFAULT_BLOCK_BEATS, DEFAULT_OVERLAP_BEATS, RHYTHM_KINDS,
                                 RhythmGenerator, make_rhythm)
-from af_hemo_ros.ros.setpoints import BeatTargets, Setpoints
+from af_hemo_ros.patient.setpoints import BeatTargets, Setpoints
 
 NS_PER_S = 1_000_000_000
 # A beat that fails this many times in a row after steady-state resets: go back to the

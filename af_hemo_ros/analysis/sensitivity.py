@@ -13,14 +13,14 @@ import argparse
 import math
 import time
 
-from af_hemo_ros.study.outdir import prepare_out_dir
-from af_hemo_ros.study.progress import ProgressBar
-from af_hemo_ros.study.results_io import write_json
-from af_hemo_ros.study.runner import (
+from af_hemo_ros.analysis.outdir import prepare_out_dir
+from af_hemo_ros.analysis.progress import ProgressBar
+from af_hemo_ros.analysis.results_io import write_json
+from af_hemo_ros.analysis.runner import (
     DEFAULT_WARMUP_BEATS, RunSpec, add_solver_argument, check_rtol, check_beats, check_jobs, check_seed, default_jobs, run_many,
 )
-from af_hemo_ros.study.tables import Table
-from af_hemo_ros.study.variables import BY_KEY, series_hr_bpm
+from af_hemo_ros.analysis.tables import Table
+from af_hemo_ros.analysis.variables import BY_KEY, series_hr_bpm
 
 OUTPUTS = ('P_sas', 'P_pvn', 'P_pas_dias', 'SV')
 METS = ('1', '8')

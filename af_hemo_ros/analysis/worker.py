@@ -16,7 +16,7 @@ import traceback
 def main() -> int:
     out = os.fdopen(os.dup(sys.stdout.fileno()), 'w', buffering=1)
     sys.stdout = sys.stderr
-    from af_hemo_ros.study.runner import run_one, spec_from_json
+    from af_hemo_ros.analysis.runner import run_one, spec_from_json
 
     def emit(obj) -> None:
         out.write(json.dumps(obj) + '\n')

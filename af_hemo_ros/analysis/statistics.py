@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from af_hemo_ros.study.variables import RESULT_KEYS
+from af_hemo_ros.analysis.variables import RESULT_KEYS
 
 
 def slice_beats(metrics, start: int | None = None, stop: int | None = None):

@@ -14,11 +14,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from af_hemo_ros.study.reference import table2
-from af_hemo_ros.study.variables import (
+from af_hemo_ros.analysis.reference import table2
+from af_hemo_ros.analysis.variables import (
     BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, VARIABLES, series_hr_bpm,
 )
-from af_hemo_ros.study.vci import is_relevant
+from af_hemo_ros.analysis.vci import is_relevant
 
 
 @dataclass
@@ -147,7 +147,7 @@ def sr_table(sr: dict, reference: dict | None = None) -> Table:
 
 def convergence_table(drifts: dict[str, dict[str, float]], rr_drifts: dict[str, float] | None = None) -> Table:
     """Rows = runs, columns = max |drift|, its variable, the RR drift and every variable's drift."""
-    from af_hemo_ros.study.statistics import worst_drift
+    from af_hemo_ros.analysis.statistics import worst_drift
     rr_drifts = rr_drifts or {}
     header = ['run', 'max abs drift %', 'worst variable', 'mean RR drift %'] + [BY_KEY[k].label for k in RESULT_KEYS]
     csv_header = (['run', 'max_abs_drift_pct', 'worst_variable', 'rr_drift_pct']

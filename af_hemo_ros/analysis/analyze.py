@@ -17,7 +17,7 @@ Per group, the 16 variables come from ``af_hemo_ros.model.metrics.summarize`` (s
 mean pressures rebuilt from the per-beat ``p_*_sd`` fields). AF groups (rhythm "af") of two
 resting HRs become the series SHR (lower) and HHR (higher); sinus groups of one resting HR
 become "sr". When both series have 1, 4, 6 and 8 METs, the VCI table, the headline and the
-figures follow, computed by ``af_hemo_ros.study`` exactly as ``af-hemo study`` does. JSON:
+figures follow, computed by ``af_hemo_ros.analysis`` exactly as ``af-hemo study`` does. JSON:
 ``{"sr": {met: summary}, "af": {"SHR": {met: summary}, "HHR": ...}, "vci": {...} | null,
 "groups": [...], "runs": {...}, "convergence_drift_pct": {...}, "meta": {...}}``.
 """
@@ -163,7 +163,7 @@ def group_beats(table: BeatTable, skip_beats: int, max_beats: int | None = None)
 def summarize_group(group: Group) -> tuple[dict, dict | None]:
     """(16-variable summary, half-split drift %) of a group's kept beats."""
     from af_hemo_ros.model.metrics import summarize
-    from af_hemo_ros.study.statistics import half_split_drift
+    from af_hemo_ros.analysis.statistics import half_split_drift
     metrics = {n: np.asarray(v, dtype=float) for n, v in group.columns.items() if n != 'rhythm'}
     summary = summarize(metrics)
     drift = half_split_drift(metrics, summarize) if group.kept >= 4 else None
@@ -188,7 +188,7 @@ def _pick_series(af_hrs: list[float], shr: float | None, hhr: float | None) -> t
 def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: int = DEFAULT_MIN_BEATS,
             shr: float | None = None, hhr: float | None = None, max_beats: int | None = None) -> dict:
     """The analysis as the JSON-able result dict (module docstring)."""
-    from af_hemo_ros.study.vci import compute_vci
+    from af_hemo_ros.analysis.vci import compute_vci
     if isinstance(skip_beats, bool) or not isinstance(skip_beats, int) or skip_beats < 0:
         raise ValueError(f'--skip-beats must be a non-negative integer, got {skip_beats!r}')
     if isinstance(min_beats, bool) or not isinstance(min_beats, int) or min_beats < 1:
@@ -264,8 +264,8 @@ def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: i
 # ----------------------------------------------------------------------------- presentation
 def groups_table(result: dict):
     """Mean ± SD of the 16 variables, one column per analysed group."""
-    from af_hemo_ros.study.tables import Table, fmt_mean_sd
-    from af_hemo_ros.study.variables import BY_KEY, RESULT_KEYS
+    from af_hemo_ros.analysis.tables import Table, fmt_mean_sd
+    from af_hemo_ros.analysis.variables import BY_KEY, RESULT_KEYS
     groups = [g for g in result['groups'] if g['summary'] is not None]
     header = ['variable'] + [f'{g["name"]} (n={g["beats"]})' for g in groups]
     csv_header = ['variable', 'unit'] + [f'{g["name"]} {kind}' for g in groups for kind in ('mean', 'sd')]
@@ -284,7 +284,7 @@ def groups_table(result: dict):
 
 
 def _af_table_with_recorded_hrs(result: dict):
-    from af_hemo_ros.study import tables
+    from af_hemo_ros.analysis import tables
     table = tables.af_table(result['af'])
     hrs = {label: {m: result['runs'][f'{label} {m} MET']['hr_bpm'] for m in MET_LEVELS} for label in ('SHR', 'HHR')}
     table.header = ['variable'] + [f'{tables._met_label(m)} {s} ({hrs[s][m]:.0f} bpm)'
@@ -294,8 +294,8 @@ def _af_table_with_recorded_hrs(result: dict):
 
 
 def write_outputs(out_dir, result: dict) -> list:
-    from af_hemo_ros.study import plots, tables
-    from af_hemo_ros.study.results_io import write_json
+    from af_hemo_ros.analysis import plots, tables
+    from af_hemo_ros.analysis.results_io import write_json
     written = [write_json(out_dir / 'results.json', result)]
     written += groups_table(result).write(out_dir, 'groups')
     if result['convergence_drift_pct']:
@@ -311,10 +311,10 @@ def write_outputs(out_dir, result: dict) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from af_hemo_ros.study.outdir import check_output_file, prepare_out_dir
-    from af_hemo_ros.study.results_io import write_json
-    from af_hemo_ros.study import tables
-    from af_hemo_ros.study.vci import headline
+    from af_hemo_ros.analysis.outdir import check_output_file, prepare_out_dir
+    from af_hemo_ros.analysis.results_io import write_json
+    from af_hemo_ros.analysis import tables
+    from af_hemo_ros.analysis.vci import headline
     json_path = check_output_file(args.json) if args.json else None  # fail before reading anything
     out_dir = prepare_out_dir(args.out) if args.out else None
     result = analyse(args.recordings, args.skip_beats, args.min_beats, args.shr, args.hhr, args.max_beats)

@@ -19,17 +19,17 @@ import sys
 import time
 from pathlib import Path
 
-from af_hemo_ros.study import plots, tables
-from af_hemo_ros.study.outdir import prepare_out_dir
-from af_hemo_ros.study.progress import ProgressBar
-from af_hemo_ros.study.results_io import write_json
-from af_hemo_ros.study.runner import (
+from af_hemo_ros.analysis import plots, tables
+from af_hemo_ros.analysis.outdir import prepare_out_dir
+from af_hemo_ros.analysis.progress import ProgressBar
+from af_hemo_ros.analysis.results_io import write_json
+from af_hemo_ros.analysis.runner import (
     DEFAULT_WARMUP_BEATS, STUDY_RTOL, RunSpec, add_solver_argument, check_beats, check_jobs, check_rtol, check_seed,
     default_jobs, run_many,
 )
-from af_hemo_ros.study.statistics import worst_drift
-from af_hemo_ros.study.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
-from af_hemo_ros.study.vci import compute_vci, headline, is_relevant
+from af_hemo_ros.analysis.statistics import worst_drift
+from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
+from af_hemo_ros.analysis.vci import compute_vci, headline, is_relevant
 
 DEFAULT_BEATS = 5000
 DEFAULT_SEED = 1

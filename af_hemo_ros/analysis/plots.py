@@ -20,8 +20,8 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from af_hemo_ros.study.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
-from af_hemo_ros.study.vci import (
+from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
+from af_hemo_ros.analysis.vci import (
     FALL_BOTH, FALL_SHR_RISE_HHR, NO_CHANGE, RELEVANT_HIGH, RELEVANT_LOW, RISE_BOTH,
     RISE_SHR_FALL_HHR, directions,
 )
