@@ -67,6 +67,13 @@ def test_results_json_schema(study_dir):
         for g in '468':
             if doc['vci'][k][g] is not None:
                 assert doc['vci'][k][g] == pytest.approx(recomputed[k][g], rel=1e-12)
+                assert doc['vci'][k][g] >= 0.0
+    # and its direction is the sign pattern of the two changes from rest
+    for k in RESULT_KEYS:
+        for g in '468':
+            signs = ['up' if doc['af'][s][g][k]['mean'] > doc['af'][s]['1'][k]['mean'] else 'down'
+                     for s in ('SHR', 'HHR')]
+            assert doc['vci_direction'][k][g] == (signs[0] if signs[0] == signs[1] else '/'.join(signs))
     runs = doc['runs']
     assert len(runs) == 12 and runs['HHR 8 MET']['hr_bpm'] == 160.0
     assert runs['SHR 1 MET']['rhythm'] == 'af' and runs['SR 1 MET']['rhythm'] == 'sinus'
@@ -93,6 +100,7 @@ def test_study_physiology_sanity(study_dir):
 def test_study_tables(study_dir):
     rows = list(csv.DictReader(open(study_dir / 'vci_table.csv')))
     assert [r['variable'] for r in rows] == list(RESULT_KEYS)
+    assert all(r[f'direction_{g}'] in ('up', 'down', 'up/down', 'down/up') for r in rows for g in '468')
     sr = list(csv.DictReader(open(study_dir / 'sr_table.csv')))
     assert float(sr[RESULT_KEYS.index('CO')]['1MET_paper']) == 5.20
     md = (study_dir / 'af_table.md').read_text()

@@ -43,15 +43,23 @@ def test_table2_reference_is_complete():
 
 
 def test_vci_table_marks_relevant(af, tmp_path):
+    from af_hemo_ros.analysis.vci import directions
     vci = compute_vci(af)
     vci['CO'] = {'4': 1.0, '6': 1.2, '8': 0.85}
-    vci['SV'] = {'4': math.nan, '6': 1.14, '8': -0.3}
+    vci['SV'] = {'4': math.nan, '6': 1.14, '8': 0.3}
     t = tables.vci_table(vci)
     md = t.markdown()
     assert '| CO [l/min] | 1.00 | **1.20** | **0.85** |' in md
-    assert '| SV [ml] | n/a | 1.14 | **-0.30** |' in md
+    assert '| SV [ml] | n/a | 1.14 | **0.30** |' in md
     txt = t.text()
     assert '1.20*' in txt and '**' not in txt
+    dirs = directions(af)
+    with_dirs = tables.vci_table(vci, dirs)
+    assert dirs['EF']['8'] == 'up/down'
+    assert f'**{vci["EF"]["8"]:.2f}** up/down' in with_dirs.markdown()
+    assert f'{vci["EF"]["8"]:.2f}* up/down' in with_dirs.text()
+    drow = list(csv.DictReader(open(with_dirs.write(tmp_path, 'vci_dirs')[0])))[RESULT_KEYS.index('EF')]
+    assert drow['direction_8'] == 'up/down' and float(drow['VCI_8']) == pytest.approx(vci['EF']['8'], rel=1e-5)
     paths = t.write(tmp_path, 'vci')
     rows = list(csv.DictReader(open(paths[0])))
     assert [r['variable'] for r in rows] == list(RESULT_KEYS)
@@ -111,14 +119,18 @@ def test_figures_are_written(af, tmp_path):
     vci['SV']['4'] = math.nan
     f3 = plots.fig3_vci(vci, af, tmp_path / 'fig3.png')
     f4 = plots.fig4_co_pvn(vci, af, tmp_path / 'fig4.png')
-    for f in (f3, f4):
+    ranges = {k: {g: (0.9 * v, 1.1 * v) for g, v in vci[k].items() if math.isfinite(v)} for k in vci}
+    f3r = plots.fig3_vci(vci, af, tmp_path / 'fig3_ranges.png', ranges=ranges)
+    assert f3r.read_bytes() != f3.read_bytes()
+    for f in (f3, f4, f3r):
         data = f.read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10000
 
 
 def test_fig3_marker_code():
     from af_hemo_ros.analysis.vci import RISE_BOTH, FALL_BOTH, RISE_SHR_FALL_HHR, FALL_SHR_RISE_HHR
-    assert plots.MARKER_STYLE[RISE_BOTH][1:] == ('black', 'black')
-    assert plots.MARKER_STYLE[FALL_BOTH][1:] == ('white', 'white')
-    assert plots.MARKER_STYLE[RISE_SHR_FALL_HHR] == ('left', 'black', 'white')
-    assert plots.MARKER_STYLE[FALL_SHR_RISE_HHR] == ('left', 'white', 'black')
+    assert plots.marker_style(RISE_BOTH) == ('full', 'black', 'black')
+    assert plots.marker_style(FALL_BOTH) == ('full', 'white', 'white')
+    assert plots.marker_style(RISE_SHR_FALL_HHR) == ('left', 'black', 'white')
+    assert plots.marker_style(FALL_SHR_RISE_HHR) == ('left', 'white', 'black')
+    assert plots.marker_style('flat/up') == ('left', '0.6', 'black')

@@ -7,7 +7,7 @@ import pytest
 from af_hemo_ros.analysis import statistics
 from af_hemo_ros.analysis.variables import RESULT_KEYS, check_summary, series_hr_bpm
 from af_hemo_ros.analysis.vci import (
-    FALL_BOTH, FALL_SHR_RISE_HHR, NO_CHANGE, RISE_BOTH, RISE_SHR_FALL_HHR, compute_vci, direction,
+    FALL_BOTH, FALL_SHR_RISE_HHR, RISE_BOTH, RISE_SHR_FALL_HHR, compute_vci, direction,
     directions, headline, is_relevant, vci_value,
 )
 
@@ -27,13 +27,42 @@ def make_af(shr_change, hhr_change, base=10.0):
 
 
 def test_vci_known_values():
+    # SHR / HHR changes from rest: 4 METs +2 / +1, 6 METs -3 / +4 (mixed), 8 METs +1.2 / +1.2
     af = make_af({'4': 2.0, '6': -3.0, '8': 1.2}, {'4': 1.0, '6': 4.0, '8': 1.2})
     vci = compute_vci(af)
+    dirs = directions(af)
     assert set(vci) == set(RESULT_KEYS)
     for k in RESULT_KEYS:
         assert vci[k]['4'] == pytest.approx(2.0)
-        assert vci[k]['6'] == pytest.approx(-0.75)
+        assert vci[k]['6'] == pytest.approx(0.75)        # |-3| / |4|: absolute, never negative
         assert vci[k]['8'] == pytest.approx(1.0)
+        assert dirs[k] == {'4': RISE_BOTH, '6': FALL_SHR_RISE_HHR, '8': RISE_BOTH}
+
+
+def test_vci_by_hand_from_constructed_means():
+    """Each cell computed by hand from four means: |ex - rest|_SHR / |ex - rest|_HHR."""
+    af = make_af({'4': 0.0, '6': 0.0, '8': 0.0}, {'4': 1.0, '6': 1.0, '8': 1.0})
+    # SV: SHR 60 -> 72 (+12), HHR 55 -> 47 (-8): VCI 12/8 = 1.5, rises in SHR, falls in HHR
+    af['SHR']['1']['SV']['mean'], af['SHR']['8']['SV']['mean'] = 60.0, 72.0
+    af['HHR']['1']['SV']['mean'], af['HHR']['8']['SV']['mean'] = 55.0, 47.0
+    # EF: SHR 56 -> 50 (-6), HHR 49 -> 39 (-10): VCI 0.6, falls in both
+    af['SHR']['1']['EF']['mean'], af['SHR']['6']['EF']['mean'] = 56.0, 50.0
+    af['HHR']['1']['EF']['mean'], af['HHR']['6']['EF']['mean'] = 49.0, 39.0
+    # CO: SHR 4.9 -> 4.5 (-0.4), HHR 5.6 -> 6.1 (+0.5): VCI 0.8, falls in SHR, rises in HHR
+    af['SHR']['1']['CO']['mean'], af['SHR']['4']['CO']['mean'] = 4.9, 4.5
+    af['HHR']['1']['CO']['mean'], af['HHR']['4']['CO']['mean'] = 5.6, 6.1
+    # P_pvn: both rise, SHR by 1.6 and HHR by 2.0: 0.8
+    af['SHR']['1']['P_pvn']['mean'], af['SHR']['8']['P_pvn']['mean'] = 10.5, 12.1
+    af['HHR']['1']['P_pvn']['mean'], af['HHR']['8']['P_pvn']['mean'] = 10.3, 12.3
+    vci, dirs = compute_vci(af), directions(af)
+    assert vci['SV']['8'] == pytest.approx(12.0 / 8.0) and dirs['SV']['8'] == 'up/down'
+    assert vci['EF']['6'] == pytest.approx(6.0 / 10.0) and dirs['EF']['6'] == 'down'
+    assert vci['CO']['4'] == pytest.approx(0.4 / 0.5) and dirs['CO']['4'] == 'down/up'
+    assert vci['P_pvn']['8'] == pytest.approx(1.6 / 2.0) and dirs['P_pvn']['8'] == 'up'
+    assert is_relevant(vci['SV']['8']) and is_relevant(vci['EF']['6']) and is_relevant(vci['CO']['4'])
+    # no SHR change, HHR change 1: VCI 0 (defined, relevant), direction flat/up
+    assert vci['TTI_min']['4'] == 0.0 and dirs['TTI_min']['4'] == 'flat/up'
+    assert all(v >= 0 for k in RESULT_KEYS for v in vci[k].values() if math.isfinite(v))
 
 
 def test_vci_per_variable_and_zero_denominator():
@@ -41,12 +70,18 @@ def test_vci_per_variable_and_zero_denominator():
     af['SHR']['8']['CO']['mean'] = af['SHR']['1']['CO']['mean'] + 3.0
     af['HHR']['8']['CO']['mean'] = af['HHR']['1']['CO']['mean'] + 2.0
     af['HHR']['4']['EF']['mean'] = af['HHR']['1']['EF']['mean']      # no HHR change: undefined
-    vci = compute_vci(af)
+    # an HHR change at the last digits of the mean (1e-12 relative) is no change either
+    af['HHR']['6']['SV']['mean'] = af['HHR']['1']['SV']['mean'] * (1 + 1e-12)
+    vci, dirs = compute_vci(af), directions(af)
     assert vci['CO']['8'] == pytest.approx(1.5)
-    assert vci['SV']['8'] == pytest.approx(1.0)
-    assert math.isnan(vci['EF']['4'])
+    assert vci['SW_min']['8'] == pytest.approx(1.0)
+    assert math.isnan(vci['EF']['4']) and dirs['EF']['4'] == 'up/flat'
+    assert math.isnan(vci['SV']['6']) and not is_relevant(vci['SV']['6'])
     assert vci_value(1.0, 0.0) != vci_value(1.0, 0.0)       # NaN
     assert math.isnan(vci_value(math.nan, 1.0))
+    assert vci_value(-2.0, 4.0) == 0.5
+    assert math.isnan(vci_value(1.0, 1e-9, scale_hhr=100.0))  # 1e-11 relative: numerically zero
+    assert vci_value(1.0, 1e-3, scale_hhr=100.0) == pytest.approx(1000.0)
 
 
 def test_missing_runs_are_rejected():
@@ -59,18 +94,20 @@ def test_missing_runs_are_rejected():
 
 
 @pytest.mark.parametrize('value, relevant', [
-    (1.15, True), (1.1499, False), (0.85, True), (0.8501, False), (1.0, False), (-0.2, True),
-    (3.0, True), (math.nan, False)])
+    (1.15, True), (1.1499, False), (0.85, True), (0.8501, False), (1.0, False), (0.0, True),
+    (3.0, True), (math.nan, False), (None, False)])
 def test_relevance(value, relevant):
     assert is_relevant(value) is relevant
 
 
 def test_direction_codes():
-    assert direction(1.0, 2.0) == RISE_BOTH
-    assert direction(-1.0, -2.0) == FALL_BOTH
-    assert direction(1.0, -2.0) == RISE_SHR_FALL_HHR
-    assert direction(-1.0, 2.0) == FALL_SHR_RISE_HHR
-    assert direction(0.0, 2.0) == NO_CHANGE
+    assert direction(1.0, 2.0) == RISE_BOTH == 'up'
+    assert direction(-1.0, -2.0) == FALL_BOTH == 'down'
+    assert direction(1.0, -2.0) == RISE_SHR_FALL_HHR == 'up/down'
+    assert direction(-1.0, 2.0) == FALL_SHR_RISE_HHR == 'down/up'
+    assert direction(0.0, 2.0) == 'flat/up'
+    assert direction(0.0, 0.0) == 'flat'
+    assert direction(1e-9, 1.0, scale_shr=10.0) == 'flat/up'
     af = make_af({'4': 2.0, '6': -3.0, '8': 1.0}, {'4': 1.0, '6': 4.0, '8': -1.0})
     d = directions(af)
     assert d['CO'] == {'4': RISE_BOTH, '6': FALL_SHR_RISE_HHR, '8': RISE_SHR_FALL_HHR}
@@ -81,14 +118,15 @@ def test_headline_lists_relevant_variables():
     for g in ('4', '6', '8'):
         af['SHR'][g]['P_pvn']['mean'] = af['SHR']['1']['P_pvn']['mean'] + 2.0   # VCI 2
         af['SHR'][g]['CO']['mean'] = af['SHR']['1']['CO']['mean'] + 0.5         # VCI 0.5
-    af['SHR']['8']['SV']['mean'] = af['SHR']['1']['SV']['mean'] - 1.0           # VCI -1
-    lines = headline(compute_vci(af))
+    af['SHR']['8']['SV']['mean'] = af['SHR']['1']['SV']['mean'] - 1.0           # VCI 1, down/up
+    lines = headline(compute_vci(af), directions(af))
     text = '\n'.join(lines)
-    assert '8 METs: changes more with the slower resting HR (VCI >= 1.15): P_pvn (mean) (2.00)' in text
-    assert '8 METs: changes more with the higher resting HR (VCI <= 0.85): CO (0.50)' in text
-    assert 'opposite directions in SHR and HHR (VCI < 0): SV (-1.00)' in text
+    assert '8 METs: changes more with the slower resting HR (VCI >= 1.15): P_pvn (mean) (2.00, up)' in text
+    assert '8 METs: changes more with the higher resting HR (VCI <= 0.85): CO (0.50, up)' in text
+    assert '8 METs: moves in opposite directions in SHR and HHR: SV (1.00, down/up)' in text
     assert lines[-1] == ('At all three grades: more with the slower resting HR: P_pvn (mean); '
                          'more with the higher resting HR: CO')
+    assert 'opposite' not in '\n'.join(headline(compute_vci(af)))     # no directions given
 
 
 def test_protocol_heart_rates():

@@ -19,7 +19,7 @@ resting HRs become the series SHR (lower) and HHR (higher); sinus groups of one 
 become "sr". When both series have 1, 4, 6 and 8 METs, the VCI table, the headline and the
 figures follow, computed by ``af_hemo_ros.analysis`` exactly as ``af-hemo study`` does. JSON:
 ``{"sr": {met: summary}, "af": {"SHR": {met: summary}, "HHR": ...}, "vci": {...} | null,
-"groups": [...], "runs": {...}, "convergence_drift_pct": {...}, "meta": {...}}``.
+"vci_direction": {...} | null, "groups": [...], "runs": {...}, "convergence_drift_pct": {...}, "meta": {...}}``.
 """
 from __future__ import annotations
 
@@ -188,7 +188,7 @@ def _pick_series(af_hrs: list[float], shr: float | None, hhr: float | None) -> t
 def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: int = DEFAULT_MIN_BEATS,
             shr: float | None = None, hhr: float | None = None, max_beats: int | None = None) -> dict:
     """The analysis as the JSON-able result dict (module docstring)."""
-    from af_hemo_ros.analysis.vci import compute_vci
+    from af_hemo_ros.analysis.vci import compute_vci, directions
     if isinstance(skip_beats, bool) or not isinstance(skip_beats, int) or skip_beats < 0:
         raise ValueError(f'--skip-beats must be a non-negative integer, got {skip_beats!r}')
     if isinstance(min_beats, bool) or not isinstance(min_beats, int) or min_beats < 1:
@@ -201,7 +201,7 @@ def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: i
     if table.n == 0:
         raise ValueError(f'no {BEAT_TYPE} messages in {", ".join(map(str, paths))}')
     groups = group_beats(table, skip_beats, max_beats)
-    result = {'sr': {}, 'af': {}, 'vci': None, 'groups': [], 'runs': {}, 'convergence_drift_pct': {}}
+    result = {'sr': {}, 'af': {}, 'vci': None, 'vci_direction': None, 'groups': [], 'runs': {}, 'convergence_drift_pct': {}}
     usable = {}
     for g in groups:
         entry = {'name': g.name, 'rhythm': g.rhythm, 'resting_heart_rate_bpm': g.resting_hr_bpm,
@@ -243,6 +243,7 @@ def analyse(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_beats: i
             notes.append(f'no VCI: missing {", ".join(missing)} (need 1, 4, 6 and 8 METs in both series)')
         else:
             result['vci'] = compute_vci(result['af'])
+            result['vci_direction'] = directions(result['af'])
     for (r, hr, m), e in usable.items():
         label = {'sinus': 'SR'}.get(r, r)
         if series is not None and r == 'af' and hr in series:
@@ -302,7 +303,7 @@ def write_outputs(out_dir, result: dict) -> list:
         written += tables.convergence_table(result['convergence_drift_pct']).write(out_dir, 'convergence')
     if result['vci'] is not None:
         written += _af_table_with_recorded_hrs(result).write(out_dir, 'af_table')
-        written += tables.vci_table(result['vci']).write(out_dir, 'vci_table')
+        written += tables.vci_table(result['vci'], result['vci_direction']).write(out_dir, 'vci_table')
         written.append(plots.fig3_vci(result['vci'], result['af'], out_dir / 'fig3_vci.png'))
         written.append(plots.fig4_co_pvn(result['vci'], result['af'], out_dir / 'fig4_co_pvn.png'))
     if all(m in result['sr'] for m in MET_LEVELS):
@@ -328,9 +329,9 @@ def run(args: argparse.Namespace) -> int:
         if result['vci'] is not None:
             s = meta['series_resting_hr_bpm']
             print(f'SHR = resting {s["SHR"]:g} bpm, HHR = resting {s["HHR"]:g} bpm')
-            print(tables.vci_table(result['vci']).text())
+            print(tables.vci_table(result['vci'], result['vci_direction']).text())
             print('Headline:')
-            for line in headline(result['vci']):
+            for line in headline(result['vci'], result['vci_direction']):
                 print('  ' + line)
         for note in meta['notes']:
             print(f'note: {note}')

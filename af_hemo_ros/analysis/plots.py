@@ -1,13 +1,14 @@
 """The study's figures as PNG (matplotlib, Agg canvas; no display needed).
 
 Fig 3 (``fig3_vci.png``): one panel per exercise grade, VCI of every variable, solid line at 1,
-dashed at 0.85 and 1.15. Marker = direction of change from rest: the LEFT half of the dot is the
-SHR direction and the RIGHT half the HHR direction, black = rises, white = falls. So: black dot =
-rises in both, white = falls in both, left black/right white = rises in SHR and falls in HHR
-(the paper's three cases), and left white/right black = falls in SHR and rises in HHR (the case
-the paper does not draw). Grey = no change from rest in one of the series (VCI undefined or 0).
-The axis fits the data within -3..4; VCIs beyond are drawn on its edge as a triangle with the
-value written beside.
+dashed at 0.85 and 1.15. VCI = |Δq_SHR| / |Δq_HHR| (never negative); the marker fill is the
+direction of change from rest (analysis/vci.py): the LEFT half of the dot is the SHR direction and
+the RIGHT half the HHR direction, black = rises, white = falls. So: black dot = up (rises in
+both), white = down (falls in both), left black/right white = up/down (rises in SHR, falls in
+HHR; the paper's three cases), and left white/right black = down/up (the case the paper does not
+draw). A grey half = no change from rest in that series. Optional error bars: the range of the
+VCI across structural model variants (``af-hemo study --variants``). The axis fits the data
+within 0..4; VCIs beyond are drawn on its edge as a triangle with the value written beside.
 
 Fig 4 (``fig4_co_pvn.png``): mean CO and mean P_pvn against MET for SHR and HHR (error bars =
 the SD of the study tables), with their VCI_4, VCI_6, VCI_8 below.
@@ -22,20 +23,23 @@ from matplotlib.figure import Figure
 
 from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
 from af_hemo_ros.analysis.vci import (
-    FALL_BOTH, FALL_SHR_RISE_HHR, NO_CHANGE, RELEVANT_HIGH, RELEVANT_LOW, RISE_BOTH,
-    RISE_SHR_FALL_HHR, directions,
+    DOWN, FALL_BOTH, FALL_SHR_RISE_HHR, RELEVANT_HIGH, RELEVANT_LOW, RISE_BOTH, RISE_SHR_FALL_HHR, UP,
+    directions,
 )
 
-# direction -> (fillstyle, left/full face colour, right (alt) face colour)
-MARKER_STYLE = {
-    RISE_BOTH: ('full', 'black', 'black'),
-    FALL_BOTH: ('full', 'white', 'white'),
-    RISE_SHR_FALL_HHR: ('left', 'black', 'white'),
-    FALL_SHR_RISE_HHR: ('left', 'white', 'black'),
-    NO_CHANGE: ('full', '0.6', '0.6'),
-}
+HALF_COLOUR = {UP: 'black', DOWN: 'white'}
+"""Face colour of one half of a Fig 3 marker by that series' direction (grey: flat)."""
 
-VCI_AXIS_LIMITS = (-3.0, 4.0)
+
+def marker_style(code: str) -> tuple[str, str, str]:
+    """(fillstyle, left = SHR face colour, right = HHR face colour) of a direction code."""
+    shr, _, hhr = code.partition('/')
+    hhr = hhr or shr
+    left, right = HALF_COLOUR.get(shr, '0.6'), HALF_COLOUR.get(hhr, '0.6')
+    return ('full', left, left) if left == right else ('left', left, right)
+
+
+VCI_AXIS_LIMITS = (0.0, 4.0)
 """Widest Fig 3 y range (the axis fits the data inside it); values outside are drawn at the edge
 as triangles labelled with their value."""
 
@@ -53,10 +57,16 @@ def _reference_lines(ax) -> None:
         ax.axhline(y, color='black', lw=0.8, ls='--')
 
 
-def fig3_vci(vci: dict, af: dict, path) -> Path:
-    """VCI of every variable per grade, markers by direction of change (module docstring)."""
+def fig3_vci(vci: dict, af: dict, path, ranges: dict | None = None) -> Path:
+    """VCI of every variable per grade, markers by direction of change (module docstring).
+
+    ranges: optional {var: {grade: (low, high)}} drawn as error bars (the spread across model
+    variants)."""
     dirs = directions(af)
     finite = [v for k in RESULT_KEYS for v in vci[k].values() if v is not None and math.isfinite(v)]
+    if ranges:
+        finite += [x for k in ranges for g in ranges[k] for x in ranges[k][g]
+                   if x is not None and math.isfinite(x)]
     lo = max(VCI_AXIS_LIMITS[0], min([0.5] + finite) - 0.2)
     hi = min(VCI_AXIS_LIMITS[1], max([1.5] + finite) + 0.2)
     fig = Figure(figsize=(11, 9), constrained_layout=True)
@@ -66,10 +76,15 @@ def fig3_vci(vci: dict, af: dict, path) -> Path:
         _reference_lines(ax)
         for i, k in enumerate(RESULT_KEYS):
             v = vci[k][g]
-            fill, face, alt = MARKER_STYLE[dirs[k][g]]
+            fill, face, alt = marker_style(dirs[k][g])
             if v is None or not math.isfinite(v):
                 ax.annotate('n/a', (i, 1.0), ha='center', va='bottom', fontsize=8, color='0.4')
                 continue
+            if ranges and k in ranges and g in ranges[k]:
+                r_lo, r_hi = (min(max(b, lo), hi) for b in ranges[k][g])
+                ax.plot([i, i], [r_lo, r_hi], color='tab:blue', lw=2.0, solid_capstyle='butt', zorder=1)
+                ax.plot([i - 0.15, i + 0.15], [r_lo, r_lo], color='tab:blue', lw=1.2, zorder=1)
+                ax.plot([i - 0.15, i + 0.15], [r_hi, r_hi], color='tab:blue', lw=1.2, zorder=1)
             shown, marker = v, 'o'
             if v > hi or v < lo:           # only beyond VCI_AXIS_LIMITS
                 shown = hi if v > hi else lo
@@ -77,24 +92,28 @@ def fig3_vci(vci: dict, af: dict, path) -> Path:
                 ax.annotate(f'{v:.2f}', (i, shown), xytext=(6, 0), textcoords='offset points',
                             va='center', fontsize=8)
             ax.plot([i], [shown], marker=marker, ms=10, ls='none', mec='black', mew=1.0,
-                    fillstyle=fill, mfc=face, mfcalt=alt)
+                    fillstyle=fill, mfc=face, mfcalt=alt, zorder=2)
         ax.set_ylim(lo, hi)
         ax.set_ylabel(f'VCI$_{g}$')
         ax.set_title(f'{g} METs', loc='left', fontsize=10)
         ax.grid(axis='x', color='0.9')
     from matplotlib.lines import Line2D
-    legend_text = {RISE_BOTH: 'rises in SHR and HHR', FALL_BOTH: 'falls in SHR and HHR',
-                   RISE_SHR_FALL_HHR: 'rises in SHR, falls in HHR',
-                   FALL_SHR_RISE_HHR: 'falls in SHR, rises in HHR'}
-    handles = [Line2D([], [], marker='o', ms=9, ls='none', mec='black', fillstyle=MARKER_STYLE[d][0],
-                      mfc=MARKER_STYLE[d][1], mfcalt=MARKER_STYLE[d][2], label=t)
-               for d, t in legend_text.items()]
-    fig.legend(handles=handles, loc='outside lower center', fontsize=9, ncol=4, frameon=False,
+    legend_text = {RISE_BOTH: 'up: rises in SHR and HHR', FALL_BOTH: 'down: falls in SHR and HHR',
+                   RISE_SHR_FALL_HHR: 'up/down: rises in SHR, falls in HHR',
+                   FALL_SHR_RISE_HHR: 'down/up: falls in SHR, rises in HHR'}
+    handles = []
+    for d, t in legend_text.items():
+        fill, face, alt = marker_style(d)
+        handles.append(Line2D([], [], marker='o', ms=9, ls='none', mec='black', fillstyle=fill,
+                              mfc=face, mfcalt=alt, label=t))
+    if ranges:
+        handles.append(Line2D([], [], color='tab:blue', lw=2.0, label='range across model variants'))
+    fig.legend(handles=handles, loc='outside lower center', fontsize=9, ncol=len(handles), frameon=False,
                title='marker: left half = SHR, right half = HHR; black = rises from rest, white = falls',
                title_fontsize=9)
     axes[-1].set_xticks(x)
     axes[-1].set_xticklabels([BY_KEY[k].label for k in RESULT_KEYS], rotation=45, ha='right')
-    fig.suptitle('VCI = (q_ex - q_rest)_SHR / (q_ex - q_rest)_HHR;  lines at 0.85, 1, 1.15', fontsize=10)
+    fig.suptitle('VCI = |q_ex - q_rest|_SHR / |q_ex - q_rest|_HHR;  lines at 0.85, 1, 1.15', fontsize=10)
     return _save(fig, path)
 
 

@@ -29,7 +29,7 @@ from af_hemo_ros.analysis.runner import (
 )
 from af_hemo_ros.analysis.statistics import worst_drift
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
-from af_hemo_ros.analysis.vci import compute_vci, headline, is_relevant
+from af_hemo_ros.analysis.vci import compute_vci, directions, headline, is_relevant
 
 DEFAULT_BEATS = 5000
 DEFAULT_SEED = 1
@@ -80,10 +80,11 @@ def _af_results(results, replicate: int) -> dict:
 
 
 def assemble(results) -> dict:
-    """{"sr": {met: summary}, "af": {"SHR": {...}, "HHR": {...}}, "vci": ...} from the main runs."""
+    """{"sr": {met: summary}, "af": {"SHR": {...}, "HHR": {...}}, "vci": {var: {grade: x}},
+    "vci_direction": {var: {grade: 'up' | 'down' | 'up/down' | 'down/up' ...}}} from the main runs."""
     sr = {met: r.summary for met in MET_LEVELS for r in results if r.spec.name == f'SR {met} MET'}
     af = _af_results(results, 1)
-    return {'sr': sr, 'af': af, 'vci': compute_vci(af)}
+    return {'sr': sr, 'af': af, 'vci': compute_vci(af), 'vci_direction': directions(af)}
 
 
 def replicate_spread(results, replicates: int) -> dict:
@@ -128,7 +129,7 @@ def write_outputs(out_dir: Path, data: dict, results, meta: dict) -> list[Path]:
     doc['meta'] = meta
     written = [write_json(out_dir / 'results.json', doc)]
     written += tables.af_table(data['af']).write(out_dir, 'af_table')
-    written += tables.vci_table(data['vci']).write(out_dir, 'vci_table')
+    written += tables.vci_table(data['vci'], data['vci_direction']).write(out_dir, 'vci_table')
     written += tables.sr_table(data['sr']).write(out_dir, 'sr_table')
     rr_drifts = {r.spec.name: r.extra.get('rr_drift_pct', float('nan')) for r in results}
     written += tables.convergence_table(drifts, rr_drifts).write(out_dir, 'convergence')
@@ -171,7 +172,7 @@ def run(args) -> int:
     written = write_outputs(out_dir, data, results, meta)
 
     print(tables.sr_table(data['sr']).text())
-    print(tables.vci_table(data['vci']).text())
+    print(tables.vci_table(data['vci'], data['vci_direction']).text())
     if replicates > 1:
         print(tables.vci_spread_table(data['replicates']).text())
         series, met, var, sd = worst_mean_spread(data['replicates'])
@@ -179,7 +180,7 @@ def run(args) -> int:
               f'({var} in {series} at {met} MET(s)), over {replicates} realizations.')
         print()
     print('Headline:')
-    for line in headline(data['vci']):
+    for line in headline(data['vci'], data['vci_direction']):
         print('  ' + line)
     print()
     print('Convergence (largest drift of a mean between the two halves of each run):')

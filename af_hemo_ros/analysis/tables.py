@@ -2,8 +2,9 @@
 
 * AF table (the paper's Table 4): mean ± SD of the 16 variables in the 8 AF runs, columns grouped
   by exercise level, SHR beside HHR.
-* VCI table (Table 5): VCI_4, VCI_6, VCI_8; relevant values (>= 1.15 or <= 0.85) in bold in
-  Markdown, with a ``*`` in plain text, and as true/false columns in CSV.
+* VCI table (Table 5): VCI_4, VCI_6, VCI_8 (absolute ratios) with the direction of the change
+  (up, down, up/down, down/up; analysis/vci.py); relevant values (>= 1.15 or <= 0.85) in bold
+  in Markdown, with a ``*`` in plain text, and as true/false columns in CSV.
 * SR table: the model's sinus-rhythm runs beside the paper's Table 2 with the % difference.
 * Convergence table: per run, the drift of every mean between the two halves of the run.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,7 +42,7 @@ class Table:
 
     def text(self) -> str:
         """Aligned plain text for the terminal (Markdown bold turned into a trailing '*')."""
-        rows = [[c.replace('**', '') + ('*' if c.startswith('**') else '') for c in r] for r in self.rows]
+        rows = [[re.sub(r'\*\*(.*?)\*\*', r'\1*', c) for c in r] for r in self.rows]
         widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(self.header)]
         fmt = lambda cells: '  '.join(c.ljust(w) if i == 0 else c.rjust(w)
                                       for i, (c, w) in enumerate(zip(cells, widths)))
@@ -102,22 +104,30 @@ def af_table(af: dict) -> Table:
     return Table('AF runs: mean ± SD (as the paper\'s Table 4)', header, rows, csv_header, csv_rows, notes)
 
 
-def vci_table(vci: dict) -> Table:
-    """VCI_4, VCI_6, VCI_8 of every variable; relevant entries marked."""
+def vci_table(vci: dict, dirs: dict | None = None) -> Table:
+    """VCI_4, VCI_6, VCI_8 of every variable with its direction (``dirs``, analysis/vci.py
+    ``directions``); relevant entries marked."""
     header = ['variable'] + [f'VCI_{g}' for g in EXERCISE_GRADES]
-    csv_header = ['variable'] + [f'VCI_{g}' for g in EXERCISE_GRADES] + [f'relevant_{g}' for g in EXERCISE_GRADES]
+    csv_header = (['variable'] + [f'VCI_{g}' for g in EXERCISE_GRADES]
+                  + [f'relevant_{g}' for g in EXERCISE_GRADES]
+                  + ([f'direction_{g}' for g in EXERCISE_GRADES] if dirs else []))
     rows, csv_rows = [], []
     for k in RESULT_KEYS:
         cells = []
         for g in EXERCISE_GRADES:
             x = vci[k][g]
             s = 'n/a' if x is None or not math.isfinite(x) else f'{x:.2f}'
-            cells.append(f'**{s}**' if is_relevant(x) else s)
+            s = f'**{s}**' if is_relevant(x) else s
+            cells.append(f'{s} {dirs[k][g]}' if dirs else s)
         rows.append([_row_label(k)] + cells)
-        csv_rows.append([k] + [float(vci[k][g]) for g in EXERCISE_GRADES]
-                        + [str(is_relevant(vci[k][g])).lower() for g in EXERCISE_GRADES])
-    notes = ['VCI_ex = (q_ex - q_1MET)_SHR / (q_ex - q_1MET)_HHR on the run means; '
-             'relevant (bold, * in text) when VCI >= 1.15 or <= 0.85.']
+        csv_rows.append([k] + [math.nan if vci[k][g] is None else float(vci[k][g]) for g in EXERCISE_GRADES]
+                        + [str(is_relevant(vci[k][g])).lower() for g in EXERCISE_GRADES]
+                        + ([dirs[k][g] for g in EXERCISE_GRADES] if dirs else []))
+    notes = ['VCI_ex = |q_ex - q_1MET|_SHR / |q_ex - q_1MET|_HHR on the run means (never negative); '
+             'relevant (bold, * in text) when VCI >= 1.15 or <= 0.85; n/a: no HHR change.']
+    if dirs:
+        notes.append('direction of the change from rest: up = rises in SHR and HHR, down = falls in both, '
+                     'up/down = rises in SHR and falls in HHR, down/up = the reverse; flat = no change.')
     return Table('Variation comparative index (as the paper\'s Table 5)', header, rows, csv_header, csv_rows, notes)
 
 
