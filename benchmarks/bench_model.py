@@ -44,7 +44,7 @@ def python_rhs(t, y, p, t_start, rr, pw_prev):
         ev = 0.5 * (1 + math.cos(math.pi * (tb - T_vcp) / T_vrp))
     else:
         ev = 0.0
-    onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent)
+    onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.atrial_timing_exponent)
     ea = 0.0
     for on, w in ((t_start + onset, width), pw_prev):
         if w > 0 and on <= t < on + w:
@@ -133,7 +133,7 @@ def scipy_beats(p, y0, n_beats, rr):
                     y[14 + k], y[18 + k] = th_min, 0.0
                 elif y[14 + k] >= th_max[k] - 1e-9:
                     y[14 + k], y[18 + k] = th_max[k], 0.0
-        onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent)
+        onset, width = atrial_timing(rr, p.T_pwb_1s, p.T_pww_1s, p.atrial_timing_exponent)
         pw_prev = (t + onset, width)
         t = t_end
     return y, n_rhs

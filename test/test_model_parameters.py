@@ -58,7 +58,7 @@ def test_table1_columns_reproduced_at_tabulated_levels():
 
 
 def test_piecewise_linear_interpolation_and_volume_rule():
-    base = default_parameters()
+    base = default_parameters().replace(exercise_volume_rule='initial_state')
     p5 = parameters_at_met(base, 5.0)
     assert p5.E_lv_max == pytest.approx(7.0)          # halfway between 6 (4 MET) and 8 (6 MET)
     assert p5.C_svn == pytest.approx((14.0 + 9.5) / 2)
@@ -69,6 +69,23 @@ def test_piecewise_linear_interpolation_and_volume_rule():
     # ratio rule: a modified base keeps its relative change under exercise
     mod = base.replace(C_sas=base.C_sas * 1.05)
     assert parameters_at_met(mod, 8.0).C_sas == pytest.approx(0.0448 * 1.05)
+
+
+def test_exercise_volume_rules():
+    base = default_parameters()
+    v0 = base.stressed_volume_ml
+    assert parameters_at_met(base.replace(exercise_volume_rule='none'), 8.0).stressed_volume_ml == v0
+    slope = base.replace(exercise_volume_rule='slope', exercise_volume_ml_per_met=-10.0)
+    assert parameters_at_met(slope, 4.0).stressed_volume_ml == pytest.approx(v0 - 30.0)
+    assert parameters_at_met(slope, 1.0).stressed_volume_ml == v0
+    with pytest.raises(ValueError, match='exercise_volume_rule'):
+        base.replace(exercise_volume_rule='more')
+    with pytest.raises(ValueError, match='timing_rr'):
+        base.replace(timing_rr='median')
+    with pytest.raises(ValueError, match='atrial_timing_exponent'):
+        base.replace(atrial_timing_exponent=1.5)
+    with pytest.raises(ValueError, match='timing_rr_beats'):
+        base.replace(timing_rr_beats=0.5)
 
 
 def test_exercise_heart_rate_rule():

@@ -147,3 +147,35 @@ def test_bad_options_rejected(base):
         Simulator(base, initial_state=np.zeros(5))
     with pytest.raises(ValueError, match='parameters'):
         Simulator(base).set_parameters({'C_sas': 1.0})
+
+
+def test_running_mean_timing_equals_beat_timing_at_constant_rr_and_differs_in_af(base):
+    """timing_rr='running_mean' is the beat's RR at constant RR (so Table 2 cannot tell them
+    apart) and smooths the activation durations when RR varies."""
+    mean = base.replace(timing_rr='running_mean', timing_rr_beats=20.0)
+    a, b = Simulator(base), Simulator(mean)
+    ma, mb = a.run_beats([0.8] * 30), b.run_beats([0.8] * 30)
+    assert np.array_equal(ma['p_lved'], mb['p_lved']) and np.array_equal(ma['sv'], mb['sv'])
+    rr = np.random.default_rng(3).uniform(0.5, 1.1, 40)
+    ra, rb = a.run_beats(rr), b.run_beats(rr)
+    assert not np.allclose(ra['sv'], rb['sv'], rtol=1e-3)
+    # the running mean is state: stepping beat by beat equals one call
+    c = Simulator(mean)
+    c.run_beats([0.8] * 30)
+    rc = np.concatenate([c.run_beats([r]) for r in rr])
+    assert np.allclose(rc['sv'], rb['sv'], rtol=1e-12)
+
+
+def test_timing_law_exponents(base):
+    from af_hemo_ros.model.heart import activation_durations, atrial_timing
+    timing = np.array([0.3, 0.15, 0.91, 0.09, 0.25, 0.0])
+    vcp, vrp, lead, width = activation_durations(0.64, timing)
+    assert vcp == pytest.approx(0.3 * 0.64 ** 0.25) and vrp == pytest.approx(0.15 * 0.64 ** 0.25)
+    assert lead == pytest.approx(0.09) and width == pytest.approx(0.09)      # fixed in seconds
+    onset, w = atrial_timing(0.5, 0.91, 0.09, 0.5, rr_timing_s=0.64)
+    assert onset == pytest.approx(0.5 - 0.09 * 0.8) and w == pytest.approx(0.09 * 0.8)
+    # the atrial exponent changes sinus rhythm (active atria), not AF (passive atria)
+    fixed = base.replace(atrial_timing_exponent=0.0)
+    sr = [Simulator(p, atria_active=True).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
+    af = [Simulator(p, atria_active=False).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
+    assert sr[0] != sr[1] and af[0] == af[1]

@@ -9,10 +9,12 @@ Rules (docs/model.md "Exercise"):
   C_sas +5 %) the relative change is kept.
 * MET outside [1, 8] raises ValueError: Table 1 gives no data beyond 8 METs (the physical
   range 1..12 is not extrapolated).
-* The circulating volume follows model.md §2.1 [D] "start every MET level from the same K&S
-  initial state": stressed_volume_ml changes by sum_i ΔC_i · p_i(K&S initial state), i.e. by
-  (ΔC_sas + ΔC_sat)·100 mmHg (-12.8 ml at 4 METs ... -38.4 ml at 8 METs); C_svn multiplies
-  p_svn,0 = 0 and does not change it.
+* The circulating volume follows the base set's ``exercise_volume_rule``: 'initial_state'
+  (model.md §2.1 [D] "start every MET level from the same K&S initial state":
+  stressed_volume_ml changes by sum_i ΔC_i · p_i(K&S initial state), i.e. by
+  (ΔC_sas + ΔC_sat)·100 mmHg, -12.8 ml at 4 METs ... -38.4 ml at 8 METs; C_svn multiplies
+  p_svn,0 = 0 and does not change it), 'none' (unchanged), or 'slope'
+  (exercise_volume_ml_per_met · (MET - 1)).
 * Heart rate: resting + 20/40/60 bpm at 4/6/8 METs, linear in between (and from 1 to 4).
 """
 from __future__ import annotations
@@ -74,6 +76,10 @@ def parameters_at_met(base: Parameters, met: float) -> Parameters:
         changes[name] = getattr(base, name) * ratio
         if name in _INITIAL_PRESSURE:
             dvol += (changes[name] - getattr(base, name)) * _INITIAL_PRESSURE[name]
+    if base.exercise_volume_rule == 'none':
+        dvol = 0.0
+    elif base.exercise_volume_rule == 'slope':
+        dvol = base.exercise_volume_ml_per_met * (m - MET_MIN)
     changes['stressed_volume_ml'] = base.stressed_volume_ml + dvol
     return base.replace(**changes)
 

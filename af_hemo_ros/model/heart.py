@@ -45,22 +45,42 @@ def atrial_activation(t, t_onset, T_pww):
     return 0.5 * (1.0 - math.cos(a * s)), 0.5 * a * math.sin(a * s)
 
 
+# indices of the timing vector the compiled core reads (simulator.Simulator._timing_vector)
+TIMING_T_VCP, TIMING_T_VRP, TIMING_T_PWB, TIMING_T_PWW, TIMING_K, TIMING_K_A = range(6)
+N_TIMING = 6
+
+
+@njit(cache=True, error_model='numpy')
+def activation_durations(rr_t, timing):
+    """The timing law of one beat: (T_vcp, T_vrp, P-wave lead, P-wave width) [s].
+
+    rr_t is the RR that sets the durations (the beat's own RR, or the running mean RR; see
+    Parameters.timing_rr). Ventricles: T = T_1s·rr_t^k; P-wave: lead = (1 s - T_pwb_1s)·rr_t^k_a
+    before the next ventricular onset, width = T_pww_1s·rr_t^k_a.
+    """
+    sv = rr_t ** timing[TIMING_K]
+    sa = rr_t ** timing[TIMING_K_A]
+    return (timing[TIMING_T_VCP] * sv, timing[TIMING_T_VRP] * sv,
+            (1.0 - timing[TIMING_T_PWB]) * sa, timing[TIMING_T_PWW] * sa)
+
+
 def ventricular_timing(rr_s: float, T_vcp_1s: float, T_vrp_1s: float,
                        exponent: float = 0.5) -> tuple[float, float]:
-    """(T_vcp, T_vrp) of a beat of duration rr_s: both scale with RR^exponent (model.md §1.1 [D]:
-    sqrt)."""
+    """(T_vcp, T_vrp) of a beat whose timing RR is rr_s: both scale with RR^exponent (model.md
+    §1.1 [D]: sqrt)."""
     k = rr_s ** exponent
     return T_vcp_1s * k, T_vrp_1s * k
 
 
 def atrial_timing(rr_s: float, T_pwb_1s: float, T_pww_1s: float,
-                  exponent: float = 0.5) -> tuple[float, float]:
+                  exponent: float = 0.5, rr_timing_s: float | None = None) -> tuple[float, float]:
     """(onset within the beat, duration) of the P-wave that precedes the next ventricular onset.
 
     At RR = 1 s this is K&S's T_pwb = 0.92 s, T_pww = 0.09 s. The P-wave is tied to the *next*
-    ventricular onset (PR coupling): it starts (1 - T_pwb_1s)·sqrt(RR) before the end of the
-    beat and lasts T_pww_1s·sqrt(RR), so it ends 0.01·sqrt(RR) s after the next onset, before
-    mitral closure (model.md §10: the atrium is relaxed at end-diastole).
+    ventricular onset (PR coupling): it starts (1 - T_pwb_1s)·RR_t^exponent before the end of the
+    beat and lasts T_pww_1s·RR_t^exponent (RR_t = rr_timing_s, default the beat's RR_s), so it
+    ends shortly after the next onset, before mitral closure (model.md §10: the atrium is relaxed
+    at end-diastole).
     """
-    k = rr_s ** exponent
+    k = (rr_s if rr_timing_s is None else rr_timing_s) ** exponent
     return rr_s - (1.0 - T_pwb_1s) * k, T_pww_1s * k

@@ -28,7 +28,7 @@ from .circulation import (I_OMEGA, I_PPAS, I_PPVN, I_PSAS, I_THETA, I_VLA, I_VLV
                           N_STATE, P_DYNAMIC, P_EMAX, P_EMIN, P_P0, P_THMAX, P_THMIN, P_V0,
                           VALVE_FROM, VALVE_TO, _node_scales, chamber_pressures, jacobian,
                           jacobian_ring, jacobian_ring_work, rhs, rhs_work, signals)
-from .heart import atrial_activation, ventricular_activation
+from .heart import activation_durations, atrial_activation, ventricular_activation
 
 METHOD_RK4 = 0
 METHOD_ODE23S = 1       # Shampine-Reichelt modified Rosenbrock 2(3) W-method
@@ -374,19 +374,18 @@ def _w_solve(ws, structured, hd, b, x):
 
 
 @njit(cache=True, error_model='numpy')
-def integrate_beat(y, t_start, rr, prm, timing, atria_active, pw, carry, sample_times, samples,
+def integrate_beat(y, t_start, rr, rr_t, prm, timing, atria_active, pw, carry, sample_times, samples,
                    row, opts, h_state, coef):
     """Advance y in place over one beat [t_start, t_start + rr) and fill the raw metric row.
 
-    timing = (T_vcp_1s, T_vrp_1s, ..., timing_exponent); pw = P-wave (onset, width) of the previous and this beat;
+    rr_t = the RR that sets the activation durations, timing = heart.py's timing vector (see
+    heart.activation_durations); pw = P-wave (onset, width) of the previous and this beat;
     carry = last mitral closure (found, p_la, p_lv, V_la, V_lv), updated; sample_times must lie
     in [t_start, t_start + rr); samples gets one SIGNAL_NAMES row per sample time.
     h_state[0] carries the adaptive step size across beats.
     Returns (status, time of failure).
     """
-    sq = rr ** timing[4]
-    T_vcp = timing[0] * sq
-    T_vrp = timing[1] * sq
+    T_vcp, T_vrp, _lead, _width = activation_durations(rr_t, timing)
     t_end = t_start + rr
     method = int(opts[O_METHOD])
     rtol = opts[O_RTOL]
@@ -675,11 +674,12 @@ def integrate_beat(y, t_start, rr, prm, timing, atria_active, pw, carry, sample_
 
 
 @njit(cache=True, error_model='numpy')
-def run_beats_kernel(y, t0, rr, prm, timing, atria_active, pw_prev, carry, sample_times, samples,
+def run_beats_kernel(y, t0, rr, rr_timing, prm, timing, atria_active, pw_prev, carry, sample_times, samples,
                      metrics, opts, h_state, coef):
     """Integrate len(rr) consecutive beats from (y, t0); y, pw_prev, carry, h_state updated.
 
-    timing = (T_vcp_1s, T_vrp_1s, T_pwb_1s, T_pww_1s, timing_exponent). Samples are only written for the
+    rr_timing[n] = the RR that sets beat n's activation durations (rr itself, or a running mean);
+    timing = heart.py's timing vector. Samples are only written for the
     first beat (pass an empty sample_times for none). On failure y is restored to the start
     of the failed beat. Returns (status, beats completed, time of failure or end time).
     """
@@ -696,16 +696,17 @@ def run_beats_kernel(y, t0, rr, prm, timing, atria_active, pw_prev, carry, sampl
         for i in range(N_CARRY):
             carry_save[i] = carry[i]
         h_save = h_state[0]
-        sq = r ** timing[4]
+        r_t = rr_timing[n]
+        _vcp, _vrp, lead, width = activation_durations(r_t, timing)
         pw[0] = pw_prev[0]
         pw[1] = pw_prev[1]
-        pw[2] = t + r - (1.0 - timing[2]) * sq
-        pw[3] = timing[3] * sq
+        pw[2] = t + r - lead
+        pw[3] = width
         if n == 0:
-            status, tf = integrate_beat(y, t, r, prm, timing, atria_active, pw, carry, sample_times,
+            status, tf = integrate_beat(y, t, r, r_t, prm, timing, atria_active, pw, carry, sample_times,
                                         samples, metrics[n], opts, h_state, coef)
         else:
-            status, tf = integrate_beat(y, t, r, prm, timing, atria_active, pw, carry, no_times,
+            status, tf = integrate_beat(y, t, r, r_t, prm, timing, atria_active, pw, carry, no_times,
                                         no_samples, metrics[n], opts, h_state, coef)
         if status != STATUS_OK:
             for i in range(N_STATE):

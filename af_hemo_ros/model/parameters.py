@@ -16,6 +16,10 @@ from pathlib import Path
 import yaml
 
 VALVE_MODELS = ('dynamic', 'orifice')
+TIMING_RR_SOURCES = ('beat', 'running_mean')
+EXERCISE_VOLUME_RULES = ('initial_state', 'none', 'slope')
+_STRING_FIELDS = {'valve_model': VALVE_MODELS, 'timing_rr': TIMING_RR_SOURCES,
+                  'exercise_volume_rule': EXERCISE_VOLUME_RULES}
 DEFAULT_PARAMETER_FILE = 'resting_calibrated.yaml'
 
 
@@ -54,18 +58,25 @@ class Parameters:
     p0: float = 1.0
     """Chamber pressure offset p0 [mmHg]."""
 
-    # --- activation timing (scaled with the current beat's RR, see docs/model.md) ----------
+    # --- activation timing (docs/model.md "Calibration on all of Table 2") -----------------
     T_vcp_1s: float = 0.30
-    """Ventricular contraction duration at RR = 1 s [s]; T_vcp = T_vcp_1s·sqrt(RR/1 s)."""
+    """Ventricular contraction duration at RR = 1 s [s]; T_vcp = T_vcp_1s·(RR/1 s)^timing_exponent."""
     T_vrp_1s: float = 0.15
-    """Ventricular relaxation duration at RR = 1 s [s]; T_vrp = T_vrp_1s·sqrt(RR/1 s)."""
+    """Ventricular relaxation duration at RR = 1 s [s]; T_vrp = T_vrp_1s·(RR/1 s)^timing_exponent."""
     T_pwb_1s: float = 0.92
-    """Atrial P-wave onset at RR = 1 s [s]; onset = RR - (1 s - T_pwb_1s)·sqrt(RR/1 s)."""
+    """Atrial P-wave onset at RR = 1 s [s]; onset = RR - (1 s - T_pwb_1s)·(RR/1 s)^atrial_timing_exponent."""
     T_pww_1s: float = 0.09
-    """Atrial P-wave duration at RR = 1 s [s]; T_pww = T_pww_1s·sqrt(RR/1 s)."""
+    """Atrial P-wave duration at RR = 1 s [s]; T_pww = T_pww_1s·(RR/1 s)^atrial_timing_exponent."""
     timing_exponent: float = 0.5
-    """Exponent x of the activation-timing law T = T_1s·(RR/1 s)^x for all four durations
-    above (0.5: sqrt/Bazett-like, model.md §1.1 [D]; 1: proportional to RR) [-]."""
+    """Exponent k of the ventricular timing law T = T_1s·(RR/1 s)^k (0.5: sqrt/Bazett-like,
+    model.md §1.1 [D]; 1: proportional to RR) [-]."""
+    atrial_timing_exponent: float = 0.5
+    """Exponent k_a of the P-wave lead and width, (RR/1 s)^k_a (0: fixed in seconds) [-]."""
+    timing_rr: str = 'beat'
+    """RR that sets the activation durations: 'beat' (the current beat's RR) or 'running_mean'
+    (an exponential running mean over timing_rr_beats beats, the current one included)."""
+    timing_rr_beats: float = 20.0
+    """Length N of the running mean (weight 1/N per beat) when timing_rr = 'running_mean' [beats]."""
 
     # --- valves --------------------------------------------------------------------------
     valve_model: str = 'dynamic'
@@ -153,6 +164,12 @@ class Parameters:
     stressed_volume_ml: float = 1293.8
     """Total circulating (stressed) volume sum(V_chambers) + sum(C·p) [ml]; conserved. The
     K&S initial state gives 1293.8 ml with the 1-MET compliances."""
+    exercise_volume_rule: str = 'initial_state'
+    """How exercise changes the circulating volume (exercise.parameters_at_met): 'initial_state'
+    (the Table 1 compliances at the K&S initial pressures, model.md §2.1 [D]), 'none', or
+    'slope' (exercise_volume_ml_per_met per MET above 1)."""
+    exercise_volume_ml_per_met: float = 0.0
+    """Circulating-volume change per MET above 1 when exercise_volume_rule = 'slope' [ml/MET]."""
 
     def __post_init__(self):
         validate(self)
@@ -178,7 +195,7 @@ class Parameters:
             raise ValueError(f'unknown parameter(s): {", ".join(sorted(unknown))}')
         values = {}
         for name, value in data.items():
-            if name == 'valve_model':
+            if name in _STRING_FIELDS:
                 values[name] = str(value)
                 continue
             try:
@@ -200,10 +217,11 @@ _NON_NEGATIVE = 'V0_lv V0_rv V0_la V0_ra K_b K_v_mi K_v_ao K_v_ti K_v_po theta_m
 
 def validate(p: Parameters) -> None:
     """Raise ValueError naming the first parameter that is out of its physical range."""
-    if p.valve_model not in VALVE_MODELS:
-        raise ValueError(f'valve_model must be one of {VALVE_MODELS}, got {p.valve_model!r}')
+    for name, allowed in _STRING_FIELDS.items():
+        if getattr(p, name) not in allowed:
+            raise ValueError(f'{name} must be one of {allowed}, got {getattr(p, name)!r}')
     for f in fields(p):
-        if f.name == 'valve_model':
+        if f.name in _STRING_FIELDS:
             continue
         v = getattr(p, f.name)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -227,8 +245,11 @@ def validate(p: Parameters) -> None:
         raise ValueError('parameter theta_max_healthy_deg must be in (theta_min_deg, 90]')
     if not 0.0 < p.T_pwb_1s < 1.0:
         raise ValueError(f'parameter T_pwb_1s must be in (0, 1) s, got {p.T_pwb_1s!r}')
-    if not 0.0 <= p.timing_exponent <= 1.0:
-        raise ValueError(f'parameter timing_exponent must be in [0, 1], got {p.timing_exponent!r}')
+    for name in ('timing_exponent', 'atrial_timing_exponent'):
+        if not 0.0 <= getattr(p, name) <= 1.0:
+            raise ValueError(f'parameter {name} must be in [0, 1], got {getattr(p, name)!r}')
+    if not 1.0 <= p.timing_rr_beats <= 10000.0:
+        raise ValueError(f'parameter timing_rr_beats must be in [1, 10000], got {p.timing_rr_beats!r}')
     if p.T_vcp_1s + p.T_vrp_1s >= 1.0:
         raise ValueError('parameters T_vcp_1s + T_vrp_1s must be < 1 s')
 

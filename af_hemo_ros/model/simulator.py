@@ -182,6 +182,7 @@ class Simulator:
         self._pw_prev = np.array([-1e9, 0.0])
         self._carry = np.zeros(K.N_CARRY)
         self._h_state = np.array([self._opts[K.O_H_INIT]])
+        self._rr_mean = math.nan          # running-mean RR of the timing law (timing_rr)
 
     def reset_to_steady_state(self, rr_s: float | None = None, tol: float = 1e-4,
                               max_beats: int = 3000) -> int:
@@ -203,6 +204,7 @@ class Simulator:
         self._y = probe._y.copy()
         self._carry = probe._carry.copy()
         self._pw_prev = probe._pw_prev.copy()
+        self._rr_mean = probe._rr_mean
         if self._pw_prev[1] > 0.0:      # keep the P-wave that straddles into the next beat
             self._pw_prev[0] -= probe._t
         return n
@@ -250,7 +252,24 @@ class Simulator:
     # ---------------------------------------------------------------- internals
     @staticmethod
     def _timing_vector(p: Parameters) -> np.ndarray:
-        return np.array([p.T_vcp_1s, p.T_vrp_1s, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent])
+        # order: heart.TIMING_* indices
+        return np.array([p.T_vcp_1s, p.T_vrp_1s, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent,
+                         p.atrial_timing_exponent])
+
+    def _timing_rr(self, rr: np.ndarray) -> np.ndarray:
+        """The RR that sets each beat's activation durations (Parameters.timing_rr): the beat's own,
+        or the exponential running mean m_n = m_(n-1) + (rr_n - m_(n-1))/N, current beat included
+        (m starts at the first beat's RR after a reset). Updates the running-mean state."""
+        p = self._params
+        if p.timing_rr == 'beat':
+            return rr
+        a = 1.0 / p.timing_rr_beats
+        m = rr[0] if not math.isfinite(self._rr_mean) else self._rr_mean
+        out = np.empty_like(rr)
+        for i, r in enumerate(rr):          # a few thousand beats at most per call: cheap
+            m += a * (float(r) - m)
+            out[i] = m
+        return out
 
     def _apply_pending(self, convert_state: bool) -> None:
         if self._pending is None:
@@ -276,7 +295,9 @@ class Simulator:
         pw = self._pw_prev.copy()
         carry = self._carry.copy()
         h_state = self._h_state.copy()
-        status, n_done, t_out = K.run_beats_kernel(y, self._t, rr, self._prm, self._timing,
+        rr_mean_before = self._rr_mean
+        rr_t = self._timing_rr(rr)
+        status, n_done, t_out = K.run_beats_kernel(y, self._t, rr, rr_t, self._prm, self._timing,
                                                    self._atria_active, pw, carry, times, samples,
                                                    rows, self._opts, h_state, self._coef)
         # commit the completed beats (kernel restored y/carry/h to the failed beat's start)
@@ -290,6 +311,8 @@ class Simulator:
             self._pw_prev = pw
         self._t = t_done
         self._beat_index += n_done
+        if self._params.timing_rr != 'beat':
+            self._rr_mean = float(rr_t[n_done - 1]) if n_done else rr_mean_before
         if status != K.STATUS_OK:
             reason = 'non-finite state' if status == K.STATUS_NONFINITE else 'step size underflow'
             raise NumericalInstabilityError(
