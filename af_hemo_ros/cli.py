@@ -21,8 +21,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'simulate': ('af_hemo_ros.analysis.simulate', 'simulate one configuration and print its 16 variables'),
     'study': ('af_hemo_ros.analysis.protocol', 'run the paper\'s 12-run protocol: tables, VCI, figures'),
     'sensitivity': ('af_hemo_ros.analysis.sensitivity', 'the paper\'s +/-5%% parameter sensitivity check'),
-    'record': ('af_hemo_ros.ros.recorder_node', 'record the patient\'s topics to an MCAP bag'),
+    'record': ('af_hemo_ros.tools.record_command', 'record a patient\'s topics to an MCAP bag '
+               '(or: record start [NAME] / record stop inside the node)'),
     'analyze': ('af_hemo_ros.analysis.analyze', 'VCI analysis of recorded MCAP sessions'),
+    'list': ('af_hemo_ros.tools.list_command', 'the patients on the ROS domain'),
+    'info': ('af_hemo_ros.tools.info_command', 'a running patient\'s ~/info, readable'),
+    'set': ('af_hemo_ros.tools.set_command', 'steer a running patient: set met|hr|rhythm|param VALUE'),
+    'reset': ('af_hemo_ros.tools.reset_command', 'reset a running patient (~/reset)'),
+    'echo': ('af_hemo_ros.tools.echo_command', 'print a running patient\'s beat|state|events'),
     'scenario': ('af_hemo_ros.controllers.scenario', 'run a closed-loop scenario file and score it'),
 }
 

@@ -197,7 +197,7 @@ def test_sigkill_leaves_an_analysable_bag(tmp_path, patient):
 
 
 def test_duration_stops_by_itself_and_bad_name_is_refused(tmp_path, patient):
-    proc = start_recorder(tmp_path, '--duration', '1.5')
+    proc = start_recorder(tmp_path, '--duration', '4')  # room for DDS discovery under load
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert len(list(RecordingReader(str(tmp_path / 'live')).messages())) > 0

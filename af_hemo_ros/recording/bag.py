@@ -12,11 +12,17 @@ metadata record with ``serialized_metadata``), plus an ``af_hemo_ros`` metadata 
 the provenance (model version, parameters, seed, rhythm, command line...) written at the start
 of each file, so even a truncated file says how it was made.
 
-Crash safety: a new file starts once the current one spans ``split_seconds`` of stamp (sim)
-time — but not more often than every ``min_split_wall_seconds`` of wall time, so a run at 100x
-real time does not produce thousands of files — or holds ``split_bytes`` of message data.
-Finished files are flushed and fsync'ed and listed in ``metadata.yaml``; a SIGKILL therefore
-loses at most the unfinished last file, whose complete chunks ``reader.py`` still recovers.
+One file per recording by default, as ``ros2 bag record`` writes it; a new file starts only
+when asked: once the current one spans ``split_seconds`` of stamp (sim) time (but not more often
+than every ``min_split_wall_seconds`` of wall time, so a run at 100x real time does not produce
+thousands of files) or holds ``split_bytes`` of message data (``max_bag_duration_s`` /
+``max_bag_size_mb`` on the node and the recorder).
+
+Crash safety: at least every ``flush_interval_s`` of wall time (default 1 s; on a write, or on
+``flush_if_due()`` from the owner's loop when no messages come) the chunk in progress is closed,
+written and fsync'ed, so a SIGKILL (or a power cut) loses at most the last interval; the reader
+recovers every complete chunk of the unfinished file. Finished files are fsync'ed and listed in
+``metadata.yaml``.
 
 Compression: rosbag2's default (no compression, 786432-byte chunks) unless ``compression="zstd"``.
 
@@ -42,9 +48,10 @@ METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 ROSBAG2_CHUNK_SIZE = 786432  # libmcap 1.3.0 default, used by rosbag2's default storage preset
 PROVENANCE_RECORD = 'af_hemo_ros'
-DEFAULT_SPLIT_SECONDS = 10.0
-DEFAULT_SPLIT_BYTES = 64 * 1024 * 1024
+DEFAULT_SPLIT_SECONDS = None     # one file, like ros2 bag record without --max-bag-duration
+DEFAULT_SPLIT_BYTES = None       # ... and without --max-bag-size
 DEFAULT_MIN_SPLIT_WALL_SECONDS = 1.0
+DEFAULT_FLUSH_INTERVAL_S = 1.0   # a SIGKILL loses at most about this much wall time
 _COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD}
 _BAD_NAME_CHARS = re.compile(r'[\x00-\x1f/\\]')
 
@@ -128,13 +135,13 @@ class _Topic:
 class _FileStats:
     __slots__ = ('path', 'count', 'start_ns', 'end_ns', 'bytes', 'wall_start')
 
-    def __init__(self, path):
+    def __init__(self, path, wall_start):
         self.path = path
         self.count = 0
         self.start_ns = None
         self.end_ns = None
         self.bytes = 0
-        self.wall_start = time.monotonic()
+        self.wall_start = wall_start
 
     def add(self, stamp_ns, size):
         self.count += 1
@@ -146,26 +153,39 @@ class _FileStats:
 class BagRecorder:
     """Write ROS 2 messages into ``<recording_dir>/<name>/`` as a rosbag2 MCAP bag.
 
-    Extra keyword arguments beyond the contract: ``compression`` ("none" = rosbag2 default,
-    or "zstd"), ``chunk_size`` (bytes, default 786432), ``min_split_wall_seconds`` (default 1 s;
-    0 splits purely on stamp time).
+    ``split_seconds`` / ``split_bytes``: None or 0 = never split on that criterion (default:
+    one file). Extra keyword arguments: ``compression`` ("none" = rosbag2 default, or "zstd"),
+    ``chunk_size`` (bytes, default 786432), ``min_split_wall_seconds`` (default 1 s; 0 splits
+    purely on stamp time), ``flush_interval_s`` (default 1 s of wall time), ``clock`` (the
+    monotonic clock in seconds, for tests).
     """
 
     def __init__(self, recording_dir: str, name: str | None, provenance: dict[str, str] | None = None,
-                 split_seconds: float = DEFAULT_SPLIT_SECONDS, split_bytes: int = DEFAULT_SPLIT_BYTES,
+                 split_seconds: float | None = DEFAULT_SPLIT_SECONDS,
+                 split_bytes: int | None = DEFAULT_SPLIT_BYTES,
                  *, compression: str = 'none', chunk_size: int = ROSBAG2_CHUNK_SIZE,
-                 min_split_wall_seconds: float = DEFAULT_MIN_SPLIT_WALL_SECONDS):
+                 min_split_wall_seconds: float = DEFAULT_MIN_SPLIT_WALL_SECONDS,
+                 flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S, clock=time.monotonic):
         if compression not in _COMPRESSION:
             raise ValueError(f'compression must be one of {sorted(_COMPRESSION)}, got {compression!r}')
-        if not split_seconds > 0 or not split_bytes > 0 or not chunk_size > 0:
-            raise ValueError('split_seconds, split_bytes and chunk_size must be positive')
+        for label, value in (('split_seconds', split_seconds), ('split_bytes', split_bytes)):
+            if value is not None and not value >= 0:
+                raise ValueError(f'{label} must be >= 0 (0 or None: no split), got {value!r}')
+        if not chunk_size > 0:
+            raise ValueError('chunk_size must be positive')
         if min_split_wall_seconds < 0:
             raise ValueError('min_split_wall_seconds must be >= 0')
+        if not flush_interval_s > 0:
+            raise ValueError(f'flush_interval_s must be positive, got {flush_interval_s!r}')
         self._provenance = self._checked_provenance(provenance or {})
         self._provenance.setdefault('af_hemo_ros_version', __version__)
         self.name, self.path = resolve_bag_dir(recording_dir, name)
-        self._split_ns = int(round(split_seconds * 1e9))
-        self._split_bytes = int(split_bytes)
+        self._split_ns = int(round(split_seconds * 1e9)) if split_seconds else None
+        self._split_bytes = int(split_bytes) if split_bytes else None
+        self._flush_interval = float(flush_interval_s)
+        self._clock = clock
+        self._last_flush = clock()
+        self.flush_count = 0       # chunk flushes forced by the interval (for tests/benchmarks)
         self._min_split_wall = float(min_split_wall_seconds)
         self._compression = compression
         self._chunk_size = int(chunk_size)
@@ -241,6 +261,29 @@ class BagRecorder:
                                      publish_time=stamp_ns, sequence=0)
             self._current.add(stamp_ns, len(data))
             topic.count += 1
+            self._flush_if_due_locked()
+
+    def flush_if_due(self) -> bool:
+        """Flush + fsync the chunk in progress if ``flush_interval_s`` has passed since the last
+        flush (call it from the owner's loop: writes alone do not come when the source pauses).
+        True if it flushed."""
+        with self._lock:
+            if self._closed:
+                return False
+            return self._flush_if_due_locked()
+
+    def _flush_if_due_locked(self) -> bool:
+        now = self._clock()
+        if now - self._last_flush < self._flush_interval:
+            return False
+        self._last_flush = now
+        if self._writer is None or self._current.count == self._flushed_count:
+            return False            # nothing new since the last flush
+        self._writer.flush()        # closes the chunk in progress and writes it out
+        os.fsync(self._stream.fileno())
+        self._flushed_count = self._current.count
+        self.flush_count += 1
+        return True
 
     def update_provenance(self, extra: dict[str, str]) -> None:
         """Merge ``extra`` into the provenance; a new record goes into the current file now
@@ -292,10 +335,10 @@ class BagRecorder:
         current = self._current
         if current.count == 0:
             return False
-        if current.bytes >= self._split_bytes:
+        if self._split_bytes is not None and current.bytes >= self._split_bytes:
             return True
-        return (stamp_ns - current.start_ns >= self._split_ns
-                and time.monotonic() - current.wall_start >= self._min_split_wall)
+        return (self._split_ns is not None and stamp_ns - current.start_ns >= self._split_ns
+                and self._clock() - current.wall_start >= self._min_split_wall)
 
     def _open_file(self):
         index = len(self._finished)
@@ -308,7 +351,8 @@ class BagRecorder:
         self._stream.flush()  # a file killed from here on still has a valid header + provenance
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
-        self._current = _FileStats(path)
+        self._current = _FileStats(path, self._clock())
+        self._flushed_count = 0
         for topic in self._topics.values():
             self._register(topic)
 

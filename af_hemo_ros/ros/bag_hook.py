@@ -29,7 +29,9 @@ class RecordingHook:
     def path(self) -> str:
         return self._recorder.path if self._recorder is not None else ''
 
-    def start(self, recording_dir: str, name: str, provenance: dict, topics) -> tuple[bool, str, str]:
+    def start(self, recording_dir: str, name: str, provenance: dict, topics,
+              **recorder_options) -> tuple[bool, str, str]:
+        """``recorder_options``: BagRecorder keywords (split_seconds, split_bytes, flush_interval_s)."""
         if self._recorder is not None:
             return False, f'already recording to {self._recorder.path}', self._recorder.path
         try:
@@ -37,7 +39,7 @@ class RecordingHook:
         except ImportError as exc:   # recording is an optional part of the package
             return False, f'recording is not available: {exc}', ''
         try:
-            recorder = BagRecorder(recording_dir, name or None, provenance=provenance)
+            recorder = BagRecorder(recording_dir, name or None, provenance=provenance, **recorder_options)
         except (ValueError, OSError) as exc:
             return False, f'cannot start recording: {exc}', ''
         names = {}
@@ -58,13 +60,24 @@ class RecordingHook:
             self._recorder.write(self._names[relative_topic], msg,
                                  _stamp_ns(msg) if stamp_ns is None else stamp_ns)
         except (OSError, ValueError) as exc:
-            # e.g. disk full: stop recording, keep the patient running
-            self._node.get_logger().error(f'recording stopped: cannot write to {self.path}: {exc}')
-            recorder, self._recorder = self._recorder, None
-            try:
-                recorder.close()
-            except (OSError, ValueError):
-                pass
+            self._fail(exc)      # e.g. disk full: stop recording, keep the patient running
+
+    def tick(self) -> None:
+        """From the node's timer: flush the recording when its flush interval is due."""
+        if self._recorder is None:
+            return
+        try:
+            self._recorder.flush_if_due()
+        except (OSError, ValueError) as exc:
+            self._fail(exc)
+
+    def _fail(self, exc) -> None:
+        self._node.get_logger().error(f'recording stopped: cannot write to {self.path}: {exc}')
+        recorder, self._recorder = self._recorder, None
+        try:
+            recorder.close()
+        except (OSError, ValueError):
+            pass
 
     def stop(self) -> tuple[bool, str, str]:
         if self._recorder is None:

@@ -181,6 +181,7 @@ class VirtualPatientNode(Node):
                 self._publish_beat(item)
         for incident in result.incidents:
             self._report_incident(incident)
+        self._recording.tick()
         t_now_s = result.reached_ns / NS_PER_S
         if self._setpoints.expire_command(t_now_s):
             self._event('heart_rate_command', '~/heart_rate_command', new_value='timeout',
@@ -431,8 +432,11 @@ class VirtualPatientNode(Node):
     # recording
     # ------------------------------------------------------------------------------------------
     def _start_recording(self, name: str):
-        ok, message, path = self._recording.start(self._values['recording_dir'], name,
-                                                  self._provenance(), RECORDED_TOPICS)
+        v = self._values
+        ok, message, path = self._recording.start(
+            v['recording_dir'], name, self._provenance(), RECORDED_TOPICS,
+            split_seconds=v['max_bag_duration_s'], split_bytes=int(v['max_bag_size_mb'] * 1024 * 1024),
+            flush_interval_s=v['flush_interval_s'])
         if ok:
             self._event('recording', '~/start_recording', new_value=path, message=message)
             self._recording.write('~/info', self._info)

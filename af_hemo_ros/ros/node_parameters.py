@@ -96,6 +96,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               '(true at start-up: record from the first sample)'),
     ParamSpec('recording_dir', './recordings', 'directory for bags started by record or '
               '~/start_recording'),
+    ParamSpec('max_bag_duration_s', 0.0, 'split the recording into a new file every this many '
+              'seconds of simulation time (0: one file, like ros2 bag record); read at the start '
+              'of a recording', 's', 0.0, 86400.0),
+    ParamSpec('max_bag_size_mb', 0.0, 'split the recording into a new file every this many MiB '
+              'of message data (0: one file); read at the start of a recording', 'MiB', 0.0, 1.0e6),
+    ParamSpec('flush_interval_s', 1.0, 'write and fsync the recording at least this often (wall '
+              'time): a killed node loses at most about this much; read at the start of a recording',
+              's', 0.01, 60.0),
     ParamSpec('console', False, 'print a one-line summary per beat on stdout'),
     ParamSpec('rtol', DEFAULT_RTOL, 'relative tolerance of the adaptive integrator (the model '
               'default is tuned for real time; `af-hemo study` uses 3e-4)', '', *RTOL_RANGE,

@@ -9,8 +9,10 @@ recorder does). The first ``~/info`` message adds the patient's model version, s
 parameter set to the bag's provenance record.
 
 Stops cleanly — file finished, metadata.yaml written — on Ctrl-C, SIGTERM, or after
-``--duration`` seconds of wall time. A SIGKILL loses at most the unfinished last split file
-(see ``--split-seconds``), and ``af-hemo analyze`` recovers what that file holds.
+``--duration`` seconds of wall time. One file per recording unless ``--max-bag-duration`` /
+``--max-bag-size-mb`` ask for splits; the chunk in progress is flushed and fsync'ed every
+``--flush-interval`` (1 s) of wall time, so a SIGKILL loses at most about that much, and the
+reader (``af-hemo analyze``, ``bag info``, ``play``, ``bag merge``) recovers the rest.
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ import sys
 import time
 
 from af_hemo_ros import __version__
-from af_hemo_ros.recording.bag import DEFAULT_MIN_SPLIT_WALL_SECONDS, DEFAULT_SPLIT_SECONDS, BagRecorder
+from af_hemo_ros.recording.bag import (DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MIN_SPLIT_WALL_SECONDS,
+                                       BagRecorder)
 
 # topic suffix -> message type name (af_hemo_msgs)
 TOPICS = {'state': 'HemodynamicState', 'beat': 'BeatMetrics', 'events': 'PatientEvent', 'info': 'PatientInfo'}
@@ -44,11 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='stop after S seconds of wall time (default: until Ctrl-C / SIGTERM)')
     parser.add_argument('--waveforms', action='store_true', help='also record <node>/waveforms')
-    parser.add_argument('--split-seconds', type=float, default=DEFAULT_SPLIT_SECONDS, metavar='S',
-                        help='start a new file every S seconds of sample time (default %(default)g); '
-                             'a killed recorder loses at most the last file')
-    parser.add_argument('--split-mb', type=float, default=64.0, metavar='MB',
-                        help='... or every MB megabytes of message data (default %(default)g)')
+    parser.add_argument('--max-bag-duration', '--split-seconds', dest='max_bag_duration', type=float,
+                        default=0.0, metavar='S',
+                        help='start a new file every S seconds of sample time (default 0: one file)')
+    parser.add_argument('--max-bag-size-mb', '--split-mb', dest='max_bag_size_mb', type=float,
+                        default=0.0, metavar='MB',
+                        help='... or every MB megabytes of message data (default 0: one file)')
+    parser.add_argument('--flush-interval', type=float, default=DEFAULT_FLUSH_INTERVAL_S, metavar='S',
+                        help='flush and fsync the data at least every S seconds of wall time '
+                             '(default %(default)g): a killed recorder loses at most about that')
     parser.add_argument('--min-split-wall-seconds', type=float, default=DEFAULT_MIN_SPLIT_WALL_SECONDS,
                         metavar='S', help='never split more often than every S wall seconds '
                                           '(default %(default)g)')
@@ -141,9 +148,15 @@ def run(args: argparse.Namespace) -> int:
     provenance = {'recorder': f'af_hemo_ros recorder {__version__}', 'source_node': args.node,
                   'command_line': shlex.join(sys.argv),
                   'recorded_at_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}
-    recorder = BagRecorder(args.out, args.name, provenance, split_seconds=args.split_seconds,
-                           split_bytes=int(args.split_mb * 1024 * 1024), compression=args.compression,
-                           min_split_wall_seconds=args.min_split_wall_seconds)
+    for flag, value in (('--max-bag-duration', args.max_bag_duration), ('--max-bag-size-mb', args.max_bag_size_mb)):
+        if not value >= 0:
+            raise ValueError(f'{flag} must be >= 0 (0: no split), got {value:g}')
+    if not args.flush_interval > 0:
+        raise ValueError(f'--flush-interval must be positive, got {args.flush_interval:g}')
+    recorder = BagRecorder(args.out, args.name, provenance, split_seconds=args.max_bag_duration,
+                           split_bytes=int(args.max_bag_size_mb * 1024 * 1024), compression=args.compression,
+                           min_split_wall_seconds=args.min_split_wall_seconds,
+                           flush_interval_s=args.flush_interval)
     atexit.register(recorder.close)  # any way out of the process still finishes the file
     stop = SignalStop().install()   # signals only set a flag; the loop closes the file
     context = rclpy.Context()
@@ -164,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
             if args.duration is not None and elapsed >= args.duration:
                 break
             executor.spin_once(timeout_sec=0.05)
+            recorder.flush_if_due()
             if not hinted and elapsed > NO_DATA_HINT_S and not any(topic_recorder.counts.values()):
                 hinted = True
                 if not args.quiet:
