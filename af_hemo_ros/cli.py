@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'record': ('af_hemo_ros.tools.record_command', 'record a patient\'s topics to an MCAP bag '
                '(or: record start [NAME] / record stop inside the node)'),
     'analyze': ('af_hemo_ros.analysis.analyze', 'VCI analysis of recorded MCAP sessions'),
+    'play': ('af_hemo_ros.tools.play_command', 'replay a recording on ROS 2 (like ros2 bag play)'),
+    'bag': ('af_hemo_ros.tools.bag_command', 'bag info BAG | bag merge BAG... OUT (like ros2 bag info)'),
     'list': ('af_hemo_ros.tools.list_command', 'the patients on the ROS domain'),
     'info': ('af_hemo_ros.tools.info_command', 'a running patient\'s ~/info, readable'),
     'set': ('af_hemo_ros.tools.set_command', 'steer a running patient: set met|hr|rhythm|param VALUE'),

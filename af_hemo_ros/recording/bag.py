@@ -121,14 +121,15 @@ def _serialize(msg) -> bytes:
 
 
 class _Topic:
-    __slots__ = ('name', 'type_name', 'qos_profiles', 'qos_string', 'type_hash', 'count')
+    __slots__ = ('name', 'type_name', 'qos_profiles', 'qos_string', 'type_hash', 'definition', 'count')
 
-    def __init__(self, name, type_name, qos_profiles):
+    def __init__(self, name, type_name, qos_profiles, definition=None, hash_string=None):
         self.name = name
         self.type_name = type_name
         self.qos_profiles = qos_profiles
         self.qos_string = offered_qos_profiles_string(qos_profiles)
-        self.type_hash = type_hash(type_name)
+        self.type_hash = type_hash(type_name) if hash_string is None else hash_string
+        self.definition = definition     # None: built from the installed .msg files
         self.count = 0
 
 
@@ -221,9 +222,12 @@ class BagRecorder:
     def provenance(self) -> dict[str, str]:
         return dict(self._provenance)
 
-    def add_topic(self, topic_name: str, msg_type, qos_profile) -> None:
+    def add_topic(self, topic_name: str, msg_type, qos_profile, *, definition=None,
+                  type_hash_string: str | None = None) -> None:
         """Register a channel. ``msg_type``: an rclpy message class or a ``pkg/msg/Type`` string;
-        ``qos_profile``: an ``rclpy.qos.QoSProfile`` or a list of them (one per publisher)."""
+        ``qos_profile``: an ``rclpy.qos.QoSProfile`` or a list of them (one per publisher), or
+        rosbag2 QoS dicts. ``definition`` (a schema.MessageDefinition) and ``type_hash_string``
+        copy another bag's schema as is (bag merge) instead of building it from the .msg files."""
         if not isinstance(topic_name, str) or not topic_name.startswith('/'):
             raise ValueError(f'topic name must be fully qualified (start with "/"), got {topic_name!r}')
         type_name = msg_type if isinstance(msg_type, str) else type_name_of(msg_type)
@@ -236,7 +240,7 @@ class BagRecorder:
                     raise ValueError(f'topic {topic_name} already registered with type '
                                      f'{self._topics[topic_name].type_name}')
                 return
-            topic = _Topic(topic_name, type_name, qos)
+            topic = _Topic(topic_name, type_name, qos, definition, type_hash_string)
             self._topics[topic_name] = topic
             self._register(topic)
 
@@ -359,7 +363,7 @@ class BagRecorder:
     def _register(self, topic: _Topic):
         schema_id = self._schema_ids.get(topic.type_name)
         if schema_id is None:
-            definition = message_definition(topic.type_name)
+            definition = topic.definition or message_definition(topic.type_name)
             schema_id = self._writer.register_schema(definition.name, definition.encoding, definition.data)
             self._schema_ids[topic.type_name] = schema_id
         self._channel_ids[topic.name] = self._writer.register_channel(

@@ -37,7 +37,7 @@ from af_hemo_ros.model import (Simulator, default_parameters, exercise_heart_rat
 from af_hemo_ros.patient.rhythm import RHYTHM_KINDS
 from af_hemo_ros.ros import conversion
 from af_hemo_ros.ros.bag_hook import RecordingHook
-from af_hemo_ros.ros.console import HEADER, ConsoleSummary
+from af_hemo_ros.ros.console import ConsoleSummary, banner_text
 from af_hemo_ros.ros.node_parameters import PARAMETERS, SPECS, integers_to_doubles
 from af_hemo_ros.patient.pacing import NS_PER_S, PacingClock
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
@@ -136,7 +136,8 @@ class VirtualPatientNode(Node):
             if not ok:
                 self.get_logger().error(message)
         if self._console is not None:
-            self._console.banner(self._banner())
+            self._console.banner(banner_text(self.get_fully_qualified_name(), self._values,
+                                             self._console.addresses, header=self._console.show_beats))
 
     # ------------------------------------------------------------------------------------------
     # pacing
@@ -226,7 +227,7 @@ class VirtualPatientNode(Node):
                                        value, ramp_s, message)
         self._pub_events.publish(msg)
         self._recording.write('~/events', msg)
-        if self._console is not None:
+        if self._console is not None and self._console.show_events:
             self._console.event(kind, message)      # the console line replaces the log line
             self.get_logger().debug(f'[{kind}] {message}')
         else:
@@ -246,14 +247,6 @@ class VirtualPatientNode(Node):
     @property
     def info(self) -> PatientInfo:
         return self._info
-
-    def _banner(self) -> str:
-        v = self._values
-        ns = self.get_fully_qualified_name()
-        return (f'virtual patient {ns}: rhythm {v["rhythm"]}, resting HR {v["resting_heart_rate_bpm"]:g} bpm, '
-                f'MET {v["met"]:g}, real_time_factor {v["real_time_factor"]:g}, seed {v["seed"]}\n'
-                f'topics {ns}/state ({v["state_rate_hz"]:g} Hz), {ns}/waveforms, {ns}/beat, '
-                f'{ns}/events, {ns}/info; Ctrl-C stops\n{HEADER}')
 
     # ------------------------------------------------------------------------------------------
     # parameters
@@ -513,7 +506,14 @@ def _overrides(args: argparse.Namespace, console: bool) -> list[Parameter]:
     return out
 
 
-def _spin(ros_argv: list[str], overrides: list[Parameter]) -> int:
+def _compile_notice(console: ConsoleSummary | None) -> None:
+    """Say so when the model is about to be compiled (first start after install or change)."""
+    from af_hemo_ros.model.jit_cache import cache_ready
+    if console is not None and cache_ready() is False:
+        console.compiling()
+
+
+def _spin(ros_argv: list[str], overrides: list[Parameter], console: ConsoleSummary | None = None) -> int:
     """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status."""
     with SignalStop() as stop:
         context = rclpy.context.Context()
@@ -522,7 +522,8 @@ def _spin(ros_argv: list[str], overrides: list[Parameter]) -> int:
         executor = SingleThreadedExecutor(context=context)
         try:
             try:
-                node = VirtualPatientNode(context=context, parameter_overrides=overrides)
+                _compile_notice(console)
+                node = VirtualPatientNode(context=context, parameter_overrides=overrides, console=console)
             except (ParameterException, ValueError) as exc:
                 raise ValueError(str(exc)) from None
             executor.add_node(node)
@@ -544,7 +545,8 @@ def run(args: argparse.Namespace) -> int:
     ros_argv = ['af-hemo-run']
     if args.ros_args is not None:
         ros_argv += ['--ros-args', *args.ros_args]
-    return _spin(ros_argv, _overrides(args, console=not args.quiet))
+    console = ConsoleSummary(beats=not args.quiet, events=not args.quiet)
+    return _spin(ros_argv, _overrides(args, console=not args.quiet), console)
 
 
 def main(argv: list[str] | None = None) -> int:
