@@ -47,12 +47,13 @@ def stamp_s(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def line(topic: str, msg, epoch_s: float) -> str:
-    """One readable line; time is simulation time when the epoch is known (from ~/info)."""
+def line(topic: str, msg, epoch_s: float, mean_hr=None) -> str:
+    """One readable line; time is simulation time when the epoch is known (from ~/info);
+    beats as ``af-hemo run`` prints them, with the rolling mean (``mean_hr``: a RollingHeartRate)."""
     t = stamp_s(msg) - epoch_s
     if topic == 'beat':
         from af_hemo_ros.ros.console import beat_line
-        return beat_line(msg, t)
+        return beat_line(msg, t, mean_hr.add(t, msg.rr_s) if mean_hr is not None else None)
     if topic == 'state':
         values = '  '.join(f'{n} {getattr(msg, n):6.1f} {u}' for n, u in STATE_LINE_SIGNALS)
         return f't {t:9.3f} s  beat {msg.beat_index:5d}  {values}  HR {msg.heart_rate_bpm:3.0f} bpm  MET {msg.met:3.1f}'
@@ -74,6 +75,7 @@ def yaml_block(msg) -> str:
 def run(args: argparse.Namespace) -> int:
     import importlib
 
+    from af_hemo_ros.ros.console import RollingHeartRate
     from af_hemo_ros.ros.spin import SignalStop
     if args.count is not None and args.count < 1:
         raise CliError(f'--count must be at least 1, got {args.count}')
@@ -86,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         topic = f'{patient}/{args.topic}'
         printed = [0]
         writer = csv.writer(sys.stdout) if args.csv else None
+        mean_hr = RollingHeartRate()
 
         def on_message(msg):
             if limit is not None and printed[0] >= limit:
@@ -96,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
                     writer.writerow(row.keys())
                 writer.writerow(_format(v) for v in row.values())
             else:
-                print(yaml_block(msg) if args.yaml else line(args.topic, msg, epoch_s))
+                print(yaml_block(msg) if args.yaml else line(args.topic, msg, epoch_s, mean_hr))
             sys.stdout.flush()
             printed[0] += 1
 
