@@ -71,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print('interrupted', file=sys.stderr)
         return 130
+    except BrokenPipeError:      # stdout closed early (`af-hemo echo beat | head`): not an error
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (CliError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         print(f'af-hemo {name}: error: {exc}', file=sys.stderr)
         return 2

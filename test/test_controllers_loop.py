@@ -137,6 +137,8 @@ score: {{pvn_limits_mmhg: [15, 18], skip_s: 2}}
     assert cli.main(['scenario', str(path), '--out', str(out), '--rtf', str(RTF)]) == 0
     text = capsys.readouterr().out
     assert 'score card: e2e' in text and 'uncontrolled' in text
+    assert 'timeline (controlled, uncontrolled) written to' in text
+    assert (out / 'timeline.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     card = json.loads((out / 'scorecard.json').read_text())
     runs = card['runs']
     assert set(runs) == {'controlled', 'uncontrolled'}

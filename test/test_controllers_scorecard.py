@@ -69,7 +69,7 @@ def test_beat_log_collects_message_fields(tmp_path):
     for k in range(3):
         log.append(SimpleNamespace(t_start_s=0.5 * k, rr_s=0.5, heart_rate_bpm=120.0,
                                    mean_heart_rate_bpm=120.0, met=1.0, p_pvn_mean=11.0 + k,
-                                   p_sas_mean=95.0, co=6.0, sv=50.0))
+                                   p_sas_mean=95.0, co=6.0, sv=50.0, p_sas_syst=120.0, p_sas_dias=70.0))
     arrays = log.arrays()
     assert len(log) == 3 and arrays['p_pvn_mean'].tolist() == [11.0, 12.0, 13.0]
     card = score_run(arrays, [{'met': 1.0, 'duration_s': 1.5}], [12.5])
@@ -78,3 +78,23 @@ def test_beat_log_collects_message_fields(tmp_path):
     assert 'time P_pvn > 12.5 mmHg' in text and '42.0' in text and 'uncontrolled' in text
     write_json(tmp_path / 'x' / 'card.json', card)
     assert json.loads((tmp_path / 'x' / 'card.json').read_text())['beats'] == 3
+
+
+def test_timeline_shows_controlled_against_uncontrolled(tmp_path):
+    from af_hemo_ros.controllers.scorecard import write_timeline
+    logs = {}
+    for label, rate in (('controlled', 90.0), ('uncontrolled', 140.0)):
+        log = BeatLog()
+        t = 0.0
+        for k in range(60):
+            rr = 60.0 / rate
+            log.append(SimpleNamespace(t_start_s=t, rr_s=rr, heart_rate_bpm=rate, mean_heart_rate_bpm=rate,
+                                       met=4.0, p_pvn_mean=12.0, p_sas_mean=90.0, co=6.0,
+                                       p_sas_syst=120.0, p_sas_dias=70.0))
+            t += rr
+        logs[label] = log
+    path = write_timeline(tmp_path / 'timeline.png', logs, 2.0, 30.0,
+                          {'controlled': [0.0, 10.0]}, 'score card')
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with pytest.raises(ValueError, match='no beats'):
+        write_timeline(tmp_path / 'x.png', {'a': BeatLog()}, 0.0, 1.0)

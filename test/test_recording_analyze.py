@@ -182,8 +182,9 @@ def test_bad_inputs_exit_cleanly(tmp_path, setup, message):
 
 def test_too_few_beats_and_bad_options(protocol):
     bag, _ = protocol
-    with pytest.raises(ValueError, match='try a smaller --skip-beats'):
-        analyse([bag], skip_beats=1000)
+    too_long = analyse([bag], skip_beats=1000)     # reported, not refused (segments only)
+    assert all(g['summary'] is None for g in too_long['groups']) and too_long['vci'] is None
+    assert any('no steady stretch' in n for n in too_long['meta']['notes'])
     with pytest.raises(ValueError, match='skip-beats'):
         analyse([bag], skip_beats=-1)
     with pytest.raises(ValueError, match='--shr 80'):

@@ -602,4 +602,9 @@ def run(args: argparse.Namespace) -> int:
     json_path = out_dir / 'scorecard.json'
     scorecard.write_json(json_path, card)
     print(f'\nscore card written to {json_path}')
+    figure = scorecard.write_timeline(
+        out_dir / 'timeline.png', {label: res.beats for label, res in results.items()},
+        scenario.skip_s, scenario.duration_s,
+        {label: res.steps_requested_at_s for label, res in results.items()}, title)
+    print(f'timeline ({", ".join(results)}) written to {figure}')
     return 0

@@ -22,7 +22,7 @@ import numpy as np
 
 # The BeatMetrics fields a score card needs.
 BEAT_FIELDS = ('t_start_s', 'rr_s', 'heart_rate_bpm', 'mean_heart_rate_bpm', 'met',
-               'p_pvn_mean', 'p_sas_mean', 'co')
+               'p_pvn_mean', 'p_sas_mean', 'co', 'p_sas_syst', 'p_sas_dias')
 
 
 @dataclass
@@ -154,6 +154,27 @@ def format_card(runs: dict[str, dict], title: str) -> str:
         lines.append(f'  step {step["step"]} MET {step["met"]:g} '
                      f'[{step["t_start_s"]:g}-{step["t_end_s"]:g} s]: ' + '  |  '.join(cells))
     return '\n'.join(lines)
+
+
+def write_timeline(path: Path, logs: dict, skip_s: float, duration_s: float,
+                   steps_at_s: dict | None = None, title: str = '') -> Path:
+    """The analyze timeline figure with every run on the same axes (controlled vs uncontrolled):
+    ``logs`` = {label: BeatLog}; the scored window shaded; protocol steps (sim time each
+    set_exercise was requested, of the first run) marked."""
+    from af_hemo_ros.analysis.timeline import Timeline, plot_timelines
+    timelines = []
+    for label, log in logs.items():
+        if not len(log):
+            continue
+        b = log.arrays()
+        t_end = b['t_start_s'] + b['rr_s']
+        timelines.append(Timeline.from_columns(label, t_end, b))
+    if not timelines:
+        raise ValueError('no beats to plot')
+    timelines[0].steady = [(skip_s, duration_s, 'scored')]
+    first = next(iter(logs))
+    timelines[0].events = [(t, 'step', '') for t in (steps_at_s or {}).get(first, [])]
+    return plot_timelines(timelines, path, title)
 
 
 def write_json(path: Path, card: dict) -> None:
