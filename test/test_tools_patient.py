@@ -5,6 +5,7 @@ through ``af_hemo_ros.cli.main`` exactly as from the shell (its own Context and 
 a few as real subprocesses. Every wait is on a condition with a timeout.
 """
 import os
+import re
 import threading
 import time
 
@@ -198,3 +199,25 @@ def test_no_patient_at_all_from_the_console_script(tmp_path):
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and out == ''
     assert err.strip().startswith('af-hemo list: error: no patient on ROS_DOMAIN_ID') and err.count('\n') == 1
+
+
+def test_af_hemo_record_without_a_verb_is_the_standalone_recorder(bed, tmp_path, capsys):
+    """`af-hemo record --out ...` still runs the standalone recorder; its bag works with
+    bag info, bag merge and play like the node's."""
+    from af_hemo_ros.recording.reader import RecordingReader
+    status = cli.main(['record', '--out', str(tmp_path), '--name', 'standalone', '--node', '/bed/virtual_patient',
+                       '--duration', '4'])
+    out, _ = capsys.readouterr()
+    assert status == 0 and 'wrote ' in out and 'in 1 file(s)' in out
+    bag = str(tmp_path / 'standalone')
+    beats = [m for m in RecordingReader(bag).messages(topics=['/bed/virtual_patient/beat'])]
+    assert len(beats) >= 3
+    assert cli.main(['bag', 'info', bag]) == 0
+    assert re.search(rf'Topic: /bed/virtual_patient/beat +\| Type: af_hemo_msgs/msg/BeatMetrics +\| '
+                     rf'Count: {len(beats)} \|', capsys.readouterr().out)
+    assert cli.main(['bag', 'merge', bag, str(tmp_path / 'merged')]) == 0
+    merged = [m.data for m in RecordingReader(str(tmp_path / 'merged')).messages(topics=['/bed/virtual_patient/beat'])]
+    assert merged == [m.data for m in beats]
+    with pytest.raises(SystemExit) as stopped:          # argparse: not a verb
+        cli.main(['record', 'walk3'])
+    assert stopped.value.code == 2 and "invalid choice: 'walk3'" in capsys.readouterr().err

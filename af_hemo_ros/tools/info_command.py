@@ -26,7 +26,7 @@ def describe(patient: str, info) -> str:
                        for n, v, u in zip(info.parameter_names, info.parameter_values, info.parameter_units))
     return (f'patient:     {patient}\n'
             f'model:       {info.model_name}, version {info.model_version}\n'
-            f'rhythm:      {info.rhythm} (at start; the rhythm parameter holds the current one)\n'
+            f'rhythm:      {info.rhythm}\n'
             f'seed:        {info.seed}\n'
             f'real time:   {info.real_time_factor:g}x\n'
             f'rates:       ~/state {info.state_rate_hz:g} Hz, ~/waveforms {info.sample_rate_hz:g} Hz '

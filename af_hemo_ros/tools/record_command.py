@@ -30,8 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.action is None:
-        if args.bag_name is not None:
-            raise CliError(f'unexpected argument {args.bag_name!r} (did you mean `record start {args.bag_name}`?)')
         return recorder_node.run(args)
     if args.bag_name is not None and args.action == 'stop':
         raise CliError('record stop takes no name')
