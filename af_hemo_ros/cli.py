@@ -32,6 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'reset': ('af_hemo_ros.tools.reset_command', 'reset a running patient (~/reset)'),
     'echo': ('af_hemo_ros.tools.echo_command', 'print a running patient\'s beat|state|events'),
     'scenario': ('af_hemo_ros.controllers.scenario', 'run a closed-loop scenario file and score it'),
+    'cohort': ('af_hemo_ros.controllers.cohort', 'virtual AF cohorts on Dask: make a population, run the paper protocol or a scenario per patient'),
 }
 
 

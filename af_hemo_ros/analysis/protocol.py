@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from af_hemo_ros.analysis import plots, tables
+from af_hemo_ros.analysis.engine import add_engine_arguments, check_scheduler_address
 from af_hemo_ros.analysis.outdir import prepare_out_dir
 from af_hemo_ros.analysis.progress import ProgressBar
 from af_hemo_ros.analysis.results_io import write_json
@@ -43,8 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f'beats discarded at the start of every run (default {DEFAULT_WARMUP_BEATS})')
     parser.add_argument('--seed', type=int, default=DEFAULT_SEED,
                         help=f'seed of the AF RR series, shared by all AF runs (default {DEFAULT_SEED})')
-    parser.add_argument('--jobs', type=int, default=None,
-                        help='worker processes (default: number of CPUs)')
+    add_engine_arguments(parser)
     parser.add_argument('--out', required=True, help='output directory (created if missing)')
     parser.add_argument('--replicates', type=int, default=1,
                         help='repeat the AF runs with K seeds (seed, seed+1, ...) and report the '
@@ -147,6 +147,7 @@ def run(args) -> int:
         raise ValueError(f'--warmup must be a non-negative integer, got {warmup!r}')
     seed = check_seed(args.seed)
     jobs = check_jobs(default_jobs() if args.jobs is None else args.jobs)
+    scheduler = None if args.scheduler is None else check_scheduler_address(args.scheduler)
     rtol = None if args.rtol is None else check_rtol(args.rtol)
     replicates = args.replicates
     if isinstance(replicates, bool) or not isinstance(replicates, int) or not 1 <= replicates <= 50:
@@ -158,7 +159,7 @@ def run(args) -> int:
     total = sum(s.beats + s.warmup for s in specs)
     bar = None if args.quiet else ProgressBar(total, label='study', unit='beats')
     try:
-        results = run_many(specs, jobs, bar)
+        results = run_many(specs, jobs, bar, scheduler=scheduler)
     finally:
         if bar is not None:
             bar.close()

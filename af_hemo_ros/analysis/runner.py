@@ -12,25 +12,22 @@ standardized random sequence (pink z_n and exponential e_n, see rhythm.py): only
 RR follows each run's mean rate (common random numbers), so differences between runs — which
 is what the VCI measures — are not blurred by different random draws.
 
-Parallel runs use worker processes that are fresh interpreters (``python -m
-af_hemo_ros.analysis.worker``, the safe equivalent of the 'spawn' start method for numba), fed one
-run at a time over a pipe; the model's kernels are compiled with numba ``cache=True`` so the
+Parallel runs go through the engine (:mod:`af_hemo_ros.analysis.engine`, Dask distributed):
+worker processes of an embedded LocalCluster (spawned interpreters, safe for numba) or of an
+existing Dask cluster; the model's kernels are compiled with numba ``cache=True`` so the
 workers load them from disk.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
-import selectors
-import subprocess
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from af_hemo_ros.patient.rhythm import DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
+from af_hemo_ros.patient.rhythm import AF_CV, DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
+from af_hemo_ros.analysis.engine import Engine, RunFailed, report_progress  # noqa: F401 (RunFailed re-exported)
 from af_hemo_ros.analysis.statistics import half_split_drift, slice_beats
 
 DEFAULT_WARMUP_BEATS = 50
@@ -56,6 +53,7 @@ class RunSpec:
     seed: int = 1
     overrides: tuple = ()     # ((parameter name, factor), ...)
     rtol: float | None = None  # integrator tolerance; None = STUDY_RTOL
+    af_cv: float = AF_CV      # AF irregularity: SD/mean of the RR intervals (cohort patients vary it)
 
     def check(self) -> None:
         if self.rhythm not in RHYTHMS:
@@ -68,6 +66,8 @@ class RunSpec:
         check_seed(self.seed)
         if self.rtol is not None:
             check_rtol(self.rtol)
+        if not (isinstance(self.af_cv, (int, float)) and math.isfinite(self.af_cv) and 0.0 < self.af_cv < 1.0):
+            raise ValueError(f'af_cv must be in (0, 1), got {self.af_cv!r}')
 
 
 @dataclass
@@ -158,7 +158,7 @@ def rr_series_for(spec: RunSpec) -> np.ndarray:
         return PacedRhythm().rr_series(spec.hr_bpm, n)       # constant RR (the paper's SR check)
     # one FFT block = the whole run, so the Gaussian part is exactly standardized over it
     block = max(n, 16)
-    return AFRhythm(seed=spec.seed, block_beats=block,
+    return AFRhythm(seed=spec.seed, cv=spec.af_cv, block_beats=block,
                     overlap_beats=min(DEFAULT_OVERLAP_BEATS, block // 2)).rr_series(spec.hr_bpm, n)
 
 
@@ -229,88 +229,33 @@ def result_from_json(d: dict) -> RunResult:
                      d['beats_simulated'], d['mean_rr_s'], extra={k: v for k, v in d.items() if k not in known})
 
 
-class RunFailed(RuntimeError):
-    """A run failed inside a worker process (message = the worker's exception)."""
+def _run_spec(spec: RunSpec) -> RunResult:
+    """One engine task: a run, reporting its beats as they are done."""
+    return run_one(spec, progress=report_progress)
 
 
-def run_many(specs: list[RunSpec], jobs: int, progress_bar=None) -> list[RunResult]:
-    """Run all specs, longest simulated time first (load balance); results in spec order.
+def run_weight(spec: RunSpec) -> float:
+    """Simulated time of a run [beats / bpm ~ minutes]: the engine starts the longest first."""
+    return (spec.warmup + spec.beats) / spec.hr_bpm
 
-    jobs = 1 runs in this process. Otherwise ``jobs`` worker processes (fresh interpreters
-    running af_hemo_ros.analysis.worker, so numba starts clean and no multiprocessing helper
-    process outlives the call) take one run at a time; all are stopped before returning.
-    ``progress_bar.update(n_beats)`` is called as beats complete.
+
+def run_many(specs: list[RunSpec], jobs: int, progress_bar=None,
+             scheduler: str | None = None) -> list[RunResult]:
+    """Run all specs on the engine (analysis/engine.py), longest first; results in spec order.
+
+    ``jobs`` = 1 (or a single spec) runs in this process; otherwise an embedded Dask
+    LocalCluster of ``jobs`` worker processes, or the existing cluster at ``scheduler``.
+    ``progress_bar.update(n_beats)`` is called as beats complete. Each run is a pure function
+    of its spec, so the results do not depend on where or in which order the runs happened.
     """
     for s in specs:
         s.check()
-    order = sorted(range(len(specs)), key=lambda i: -(specs[i].warmup + specs[i].beats) / specs[i].hr_bpm)
-    results: list[RunResult | None] = [None] * len(specs)
-    update = progress_bar.update if progress_bar is not None else (lambda n: None)
-    if jobs <= 1 or len(specs) == 1:
-        for i in order:
-            results[i] = run_one(specs[i], progress=update)
-        return results
-
-    todo = list(order)
-    workers = []
-    pending_text: dict[int, bytes] = {}
-    sel = selectors.DefaultSelector()
-    try:
-        for _ in range(min(jobs, len(specs))):
-            proc = subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.analysis.worker'],
-                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-            workers.append(proc)
-            pending_text[proc.pid] = b''
-            sel.register(proc.stdout, selectors.EVENT_READ, proc)
-        busy: dict = {}
-
-        def dispatch(proc) -> None:
-            if todo:
-                i = todo.pop(0)
-                busy[proc.pid] = i
-                proc.stdin.write((json.dumps(asdict(specs[i])) + '\n').encode())
-                proc.stdin.flush()
-
-        def handle(proc, msg: dict) -> None:
-            if 'progress' in msg:
-                update(msg['progress'])
-            elif 'error' in msg:
-                raise RunFailed(f'run {specs[busy[proc.pid]].name!r} failed: {msg["error"]}')
-            else:
-                results[busy.pop(proc.pid)] = result_from_json(msg['result'])
-                dispatch(proc)
-
-        for proc in workers:
-            dispatch(proc)
-        while busy:
-            for key, _ in sel.select(timeout=1.0):
-                proc = key.data
-                # raw reads + our own line splitting: a buffered readline could keep a complete
-                # message in its buffer where the selector no longer sees it
-                chunk = os.read(proc.stdout.fileno(), 65536)
-                if not chunk:
-                    if proc.pid in busy:
-                        raise RunFailed(f'worker process {proc.pid} exited (status {proc.wait()}) '
-                                        f'during run {specs[busy[proc.pid]].name!r}')
-                    sel.unregister(proc.stdout)
-                    continue
-                data = pending_text[proc.pid] + chunk
-                *lines, pending_text[proc.pid] = data.split(b'\n')
-                for line in lines:
-                    if line.strip():
-                        handle(proc, json.loads(line))
-    finally:
-        sel.close()
-        for proc in workers:
-            try:
-                proc.stdin.close()
-            except OSError:
-                pass
-        for proc in workers:
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            proc.stdout.close()
+    if scheduler is None and len(specs) <= 1:
+        jobs = 1
+    with Engine(jobs=min(jobs, max(len(specs), 1)), scheduler=scheduler) as engine:
+        results = engine.map(_run_spec, specs, weights=[run_weight(s) for s in specs],
+                             progress=progress_bar.update if progress_bar is not None else None,
+                             name=lambda s: s.name)
+    if progress_bar is not None:     # progress events may trail the last result: all is done now
+        progress_bar.update(progress_bar.total - progress_bar.done)
     return results

@@ -13,6 +13,7 @@ import argparse
 import math
 import time
 
+from af_hemo_ros.analysis.engine import add_engine_arguments, check_scheduler_address
 from af_hemo_ros.analysis.outdir import prepare_out_dir
 from af_hemo_ros.analysis.progress import ProgressBar
 from af_hemo_ros.analysis.results_io import write_json
@@ -52,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f'discarded beats per run (default {DEFAULT_WARMUP_BEATS})')
     parser.add_argument('--delta', type=float, default=5.0, help='relative change in %% (default 5)')
     parser.add_argument('--seed', type=int, default=1, help='seed of the AF RR series (default 1)')
-    parser.add_argument('--jobs', type=int, default=None, help='worker processes (default: number of CPUs)')
+    add_engine_arguments(parser)
     parser.add_argument('--parameters', default=None, metavar='NAME[,NAME...]',
                         help='only these Table 1 parameters (default: all eight)')
     parser.add_argument('--no-atrial', action='store_true',
@@ -118,6 +119,7 @@ def run(args) -> int:
         raise ValueError(f'--delta must be in (0, 50) %, got {args.delta!r}')
     seed = check_seed(args.seed)
     jobs = check_jobs(default_jobs() if args.jobs is None else args.jobs)
+    scheduler = None if args.scheduler is None else check_scheduler_address(args.scheduler)
     rtol = None if args.rtol is None else check_rtol(args.rtol)
     out_dir = prepare_out_dir(args.out) if args.out else None
     names = select_parameters(args.parameters)
@@ -127,7 +129,7 @@ def run(args) -> int:
     bar = None if args.quiet else ProgressBar(sum(s.beats + s.warmup for s in specs),
                                               label='sensitivity', unit='beats')
     try:
-        results = run_many(specs, jobs, bar)
+        results = run_many(specs, jobs, bar, scheduler=scheduler)
     finally:
         if bar is not None:
             bar.close()

@@ -35,13 +35,12 @@ from rclpy.validate_namespace import validate_namespace
 from std_msgs.msg import Float64
 
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent
+# rate limits and the command period have one home: the ROS-free laws module
+from af_hemo_ros.controllers.laws import (COMMAND_PERIOD_RANGE_S, DEFAULT_COMMAND_PERIOD_S,  # noqa: F401
+                                          DEFAULT_MAX_BPM, DEFAULT_MIN_BPM, RATE_LIMITS_BPM)
 from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
 
 DEFAULT_PATIENT = '/virtual_patient'
-# The AF RR generator needs a mean rate inside ~49.4..160.8 bpm (rhythm.py); the defaults
-# keep commands inside it. Paced patients accept a wider range: widen min/max_bpm for them.
-DEFAULT_MIN_BPM = 50.0
-DEFAULT_MAX_BPM = 160.0
 # RELIABLE/VOLATILE like the patient's topics. Commands: keep last 10. Beats and events: a deep
 # queue, because faster than real time the patient can publish a burst of beats within one
 # executor round while a subscription takes one message per round; every beat must be seen.
@@ -89,15 +88,15 @@ class RateController(Node):
                                 'whose topics are used (<patient>/beat, ...)', read_only=True)).value
         validate_namespace(self.patient)  # raises InvalidNamespaceException with the reason
         self.command_period_s = self.declare_float(
-            'command_period_s', 0.5,
-            float_parameter('simulation-time period of the heart_rate_command messages', 0.02,
-                            10.0, read_only=True, unit='s'))
+            'command_period_s', DEFAULT_COMMAND_PERIOD_S,
+            float_parameter('simulation-time period of the heart_rate_command messages',
+                            *COMMAND_PERIOD_RANGE_S, read_only=True, unit='s'))
         self.min_bpm = self.declare_float(
             'min_bpm', DEFAULT_MIN_BPM,
-            float_parameter('lowest rate ever commanded', 20.0, 250.0, unit='bpm'))
+            float_parameter('lowest rate ever commanded', *RATE_LIMITS_BPM, unit='bpm'))
         self.max_bpm = self.declare_float(
             'max_bpm', DEFAULT_MAX_BPM,
-            float_parameter('highest rate ever commanded', 20.0, 250.0, unit='bpm'))
+            float_parameter('highest rate ever commanded', *RATE_LIMITS_BPM, unit='bpm'))
         if self.min_bpm > self.max_bpm:
             raise ValueError(f'min_bpm ({self.min_bpm}) must not exceed max_bpm ({self.max_bpm})')
         self.add_on_set_parameters_callback(self._check_rate_limits)

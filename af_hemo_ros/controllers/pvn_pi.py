@@ -28,75 +28,46 @@ from __future__ import annotations
 
 from af_hemo_msgs.msg import BeatMetrics
 from af_hemo_ros.controllers.base import RateController, float_parameter, run_controller
-from af_hemo_ros.model import exercise_heart_rate
-
-
-def clamp(x: float, low: float, high: float) -> float:
-    return min(max(x, low), high)
+from af_hemo_ros.controllers.laws import PvnPiLaw
 
 
 class PvnPiController(RateController):
-    """PI on the filtered beat-mean P_pvn around an exercise-rule feed-forward."""
+    """PI on the filtered beat-mean P_pvn around an exercise-rule feed-forward.
+
+    The law itself is :class:`~af_hemo_ros.controllers.laws.PvnPiLaw` (ROS-free, also used by
+    ``af-hemo cohort run``); this node declares its gains as parameters and feeds it beats.
+    """
 
     # name: (default, low, high, unit, description)
-    GAINS = {
-        'pvn_limit_mmhg': (15.0, 5.0, 40.0, 'mmHg', 'pulmonary venous pressure limit'),
-        'margin_mmhg': (0.5, 0.0, 10.0, 'mmHg', 'setpoint = pvn_limit_mmhg - margin_mmhg'),
-        'kp_bpm_per_mmhg': (10.0, 0.0, 100.0, 'bpm/mmHg', 'proportional gain'),
-        'ki_bpm_per_mmhg_s': (4.0, 0.0, 100.0, 'bpm/(mmHg s)', 'integral gain'),
-        'filter_tau_s': (3.0, 0.0, 60.0, 's', 'time constant of the P_pvn low-pass filter'),
-        'resting_bpm': (0.0, 0.0, 200.0, 'bpm',
-                        'resting rate of the feed-forward rule; 0 = the patient\'s own'),
-        'max_backoff_bpm': (40.0, 0.0, 150.0, 'bpm', 'largest cut below the exercise rule'),
-        'max_boost_bpm': (0.0, 0.0, 100.0, 'bpm', 'largest rise above the exercise rule'),
-        'slew_bpm_per_s': (5.0, 0.1, 100.0, 'bpm/s', 'rate limit of the command'),
-    }
+    GAINS = PvnPiLaw.PARAMETERS
 
     def __init__(self, node_name: str = 'pvn_pi_controller', **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         for name, (default, low, high, unit, text) in self.GAINS.items():
             setattr(self, name, self.declare_float(
                 name, default, float_parameter(text, low, high, unit=unit)))
+        self.law = PvnPiLaw(min_bpm=self.min_bpm, max_bpm=self.max_bpm,
+                            **{name: getattr(self, name) for name in self.GAINS})
         self.add_post_set_parameters_callback(self._store_gains)
-        self.pvn_filtered_mmhg: float | None = None
-        self.integral_bpm = 0.0
-        self.feedforward_bpm: float | None = None
-        self.output_bpm: float | None = None
+
+    # the law's state, for inspection
+    pvn_filtered_mmhg = property(lambda self: self.law.pvn_filtered_mmhg)
+    integral_bpm = property(lambda self: self.law.integral_bpm)
+    feedforward_bpm = property(lambda self: self.law.feedforward_bpm)
+    output_bpm = property(lambda self: self.law.output_bpm)
 
     def compute_rate_bpm(self) -> float | None:
-        return self.output_bpm
+        return self.law.rate_bpm()
 
     def on_beat(self, msg: BeatMetrics) -> None:
-        dt = msg.rr_s
-        if self.pvn_filtered_mmhg is None:
-            self.pvn_filtered_mmhg = msg.p_pvn_mean
-        else:
-            self.pvn_filtered_mmhg += dt / (self.filter_tau_s + dt) * (
-                msg.p_pvn_mean - self.pvn_filtered_mmhg)
-        error = (self.pvn_limit_mmhg - self.margin_mmhg) - self.pvn_filtered_mmhg
-        resting = self.resting_bpm if self.resting_bpm > 0 else msg.resting_heart_rate_bpm
-        ff = exercise_heart_rate(resting_bpm=resting, met=msg.met)
-        self.feedforward_bpm = ff
-
-        u_raw = ff + self.kp_bpm_per_mmhg * error + self.integral_bpm
-        low = max(self.min_bpm, ff - self.max_backoff_bpm)
-        high = min(self.max_bpm, ff + self.max_boost_bpm)
-        u_sat = clamp(u_raw, low, high)
-        previous = ff if self.output_bpm is None else self.output_bpm
-        step = self.slew_bpm_per_s * dt
-        u = previous + clamp(u_sat - previous, -step, step)
-
-        held_above = u < u_raw and error > 0   # output held below what PI asks, PI wants more
-        held_below = u > u_raw and error < 0   # output held above what PI asks, PI wants less
-        if not (held_above or held_below):
-            self.integral_bpm = clamp(self.integral_bpm + self.ki_bpm_per_mmhg_s * error * dt,
-                                      -self.max_backoff_bpm, self.max_boost_bpm)
-        self.output_bpm = u
+        self.law.min_bpm, self.law.max_bpm = self.min_bpm, self.max_bpm   # may change at run time
+        self.law.on_beat(msg)
 
     def _store_gains(self, params) -> None:
         for p in params:
             if p.name in self.GAINS:
                 setattr(self, p.name, float(p.value))
+                setattr(self.law, p.name, float(p.value))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -10,28 +10,29 @@ into the paper's SHR patient: 70/90/110/130 bpm instead of 100/120/140/160 bpm.
 from __future__ import annotations
 
 from af_hemo_ros.controllers.base import RateController, float_parameter, run_controller
-from af_hemo_ros.model import exercise_heart_rate
+from af_hemo_ros.controllers.laws import ShrRuleLaw
 
 
 class ShrRuleController(RateController):
-    """Commands exercise_heart_rate(resting_bpm, met) for the MET of the latest beat."""
+    """Commands exercise_heart_rate(resting_bpm, met) for the MET of the latest beat
+    (the law: :class:`~af_hemo_ros.controllers.laws.ShrRuleLaw`)."""
 
     def __init__(self, node_name: str = 'shr_rule_controller', **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
+        default, low, high, unit, text = ShrRuleLaw.PARAMETERS['resting_bpm']
         self.resting_bpm = self.declare_float(
-            'resting_bpm', 70.0,
-            float_parameter('resting (1 MET) rate of the rule', 30.0, 190.0, unit='bpm'))
+            'resting_bpm', default, float_parameter(text, low, high, unit=unit))
+        self.law = ShrRuleLaw(resting_bpm=self.resting_bpm)
         self.add_post_set_parameters_callback(self._on_resting_change)
 
     def compute_rate_bpm(self) -> float | None:
-        if self.met is None:  # no beat seen yet: the MET is unknown, send nothing
-            return None
-        return exercise_heart_rate(resting_bpm=self.resting_bpm, met=self.met)
+        self.law.met = self.met
+        return self.law.rate_bpm()
 
     def _on_resting_change(self, params) -> None:
         for p in params:
             if p.name == 'resting_bpm':
-                self.resting_bpm = float(p.value)
+                self.resting_bpm = self.law.resting_bpm = float(p.value)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -70,14 +70,18 @@ def check_rr_block_beats(block_beats) -> int:
     return int(block_beats)
 
 
-def make_rr_generator(kind: str, seed: int, block_beats: int = DEFAULT_BLOCK_BEATS) -> RhythmGenerator:
+def make_rr_generator(kind: str, seed: int, block_beats: int = DEFAULT_BLOCK_BEATS,
+                      af_cv: float | None = None) -> RhythmGenerator:
     """The RR generator of a stream. ``block_beats`` is the pink-noise FFT block (AF and sinus;
     paced rhythm has no randomness); the crossfade between blocks is min(256, block/2) beats,
-    the rule the study uses for one-block runs, so B = run length reproduces a study run."""
+    the rule the study uses for one-block runs, so B = run length reproduces a study run.
+    ``af_cv``: the AF RR coefficient of variation (None: the model's 0.24; AF only)."""
     if kind == 'paced':
         return make_rhythm(kind, seed)
     block = check_rr_block_beats(block_beats)
-    return make_rhythm(kind, seed, block_beats=block, overlap_beats=min(DEFAULT_OVERLAP_BEATS, block // 2))
+    options = {'cv': af_cv} if kind == 'af' and af_cv is not None else {}
+    return make_rhythm(kind, seed, block_beats=block, overlap_beats=min(DEFAULT_OVERLAP_BEATS, block // 2),
+                       **options)
 
 
 def rhythm_atria_active(kind: str) -> bool:
@@ -154,14 +158,15 @@ class PatientStream:
     (default :class:`Simulator`). The stream starts from the steady state of its start-up
     targets; ``on_restore_start`` is called when a repeated numerical failure makes the stream
     go back to those targets (the node then resets its setpoints and parameters).
-    ``rr_block_beats``: FFT block length of the RR generator (see :func:`make_rr_generator`).
+    ``rr_block_beats``: FFT block length of the RR generator (see :func:`make_rr_generator`);
+    ``af_cv``: its AF irregularity (None: the model's; cohort patients have their own).
     """
 
     def __init__(self, base_parameters: Parameters, setpoints: Setpoints, rhythm: str, seed: int,
                  state_rate_hz: float, sample_rate_hz: float,
                  simulator_factory: Callable[..., Simulator] = Simulator,
                  on_restore_start: Callable[[], None] | None = None,
-                 rr_block_beats: int = DEFAULT_BLOCK_BEATS):
+                 rr_block_beats: int = DEFAULT_BLOCK_BEATS, af_cv: float | None = None):
         if rhythm not in RHYTHM_KINDS:
             raise ValueError(f'unknown rhythm {rhythm!r}; choose one of {", ".join(RHYTHM_KINDS)}')
         self.base_parameters = base_parameters
@@ -169,6 +174,7 @@ class PatientStream:
         self.rhythm = rhythm
         self.seed = int(seed)
         self.rr_block_beats = check_rr_block_beats(rr_block_beats)
+        self.af_cv = af_cv
         self.state_rate_hz = float(state_rate_hz)
         self.sample_rate_hz = float(sample_rate_hz)
         self.state_decimation = check_rates(self.state_rate_hz, self.sample_rate_hz)
@@ -179,7 +185,7 @@ class PatientStream:
         self.sim = self._steady_simulator(self._start_targets)
         self._applied_met = self._start_targets.met
         self._segment_offset_ns = 0
-        self._generator = make_rr_generator(rhythm, self.seed, self.rr_block_beats)
+        self._generator = make_rr_generator(rhythm, self.seed, self.rr_block_beats, self.af_cv)
         self._pending_rhythm = False
         self._pending_reset = False
         self._current = None            # BeatResult of the beat being drained
@@ -287,12 +293,12 @@ class PatientStream:
         t_start_ns = self.boundary_ns()
         targets = self.setpoints.at(t_start_ns / NS_PER_S)
         if self._pending_rhythm:
-            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats)
+            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats, self.af_cv)
             self.sim.set_atria_active(rhythm_atria_active(self.rhythm))
             self._pending_rhythm = False
         if self._pending_reset:
             self._pending_reset = False
-            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats)
+            self._generator = make_rr_generator(self.rhythm, self.seed, self.rr_block_beats, self.af_cv)
             self._new_segment(self._steady_simulator(targets), t_start_ns, targets.met)
             t_start_ns = self.boundary_ns()
         elif targets.met != self._applied_met:
