@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 
 from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, RESULT_KEYS
-from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW
+from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, is_opposite
 
-VCI_AXIS = (-1.0, 3.0)      # as Fig 3 of the study; values beyond sit on the edge
+VCI_AXIS = (0.0, 3.0)       # VCIs are >= 0 (|dq_SHR| / |dq_HHR|); larger values sit on the edge
 
 
 def _pyplot():
@@ -25,10 +25,12 @@ def vci_distributions(vrows: list[dict], path: Path, title: str) -> Path:
     fig, axes = plt.subplots(1, len(EXERCISE_GRADES), figsize=(15, 6.5), sharey=True)
     rng = np.random.default_rng(0)     # jitter of the dots only
     for ax, g in zip(axes, EXERCISE_GRADES):
-        data = []
+        data, opposite = [], []
         for var in RESULT_KEYS:
-            v = np.array([r['vci'] for r in vrows if r['variable'] == var and r['grade_met'] == int(g)])
-            data.append(v[np.isfinite(v)])
+            cell = [r for r in vrows if r['variable'] == var and r['grade_met'] == int(g)
+                    and np.isfinite(r['vci'])]
+            data.append(np.array([r['vci'] for r in cell]))
+            opposite.append(np.array([is_opposite(r['direction']) for r in cell], dtype=bool))
         ax.axvspan(RELEVANT_LOW, RELEVANT_HIGH, color='0.92', zorder=0)   # "not relevant" band
         for x in (RELEVANT_LOW, RELEVANT_HIGH):
             ax.axvline(x, color='tab:red', lw=1.0, ls='--', zorder=1)
@@ -38,7 +40,8 @@ def vci_distributions(vrows: list[dict], path: Path, title: str) -> Path:
                    medianprops={'color': 'black'})
         for k, d in enumerate(clipped):
             y = k + 1 + rng.uniform(-0.18, 0.18, d.size)
-            ax.scatter(d, y, s=9, alpha=0.55, color='tab:blue', zorder=3, lw=0)
+            colors = np.where(opposite[k], 'tab:red', 'tab:blue')
+            ax.scatter(d, y, s=9, alpha=0.6, c=colors, zorder=3, lw=0)
         ax.set_yticks(range(1, len(RESULT_KEYS) + 1))
         ax.set_yticklabels([BY_KEY[k].label for k in RESULT_KEYS])
         ax.set_xlim(VCI_AXIS[0] - 0.05, VCI_AXIS[1] + 0.05)
@@ -46,8 +49,9 @@ def vci_distributions(vrows: list[dict], path: Path, title: str) -> Path:
         ax.set_xlabel(f'VCI at {g} METs')
         ax.set_title(f'{g} METs')
         ax.grid(axis='x', color='0.85', lw=0.5)
-    fig.suptitle(f'{title}: VCI across {n_patients} patients (box: quartiles; dots: patients; '
-                 f'dashed: {RELEVANT_LOW} / {RELEVANT_HIGH}, values beyond {VCI_AXIS} on the edge)',
+    fig.suptitle(f'{title}: VCI across {n_patients} patients (box: quartiles; dots: patients, red = SHR and '
+                 f'HHR move in opposite directions; dashed: {RELEVANT_LOW} / {RELEVANT_HIGH}; '
+                 f'values above {VCI_AXIS[1]:g} on the edge)',
                  fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
