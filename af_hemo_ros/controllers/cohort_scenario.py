@@ -77,12 +77,13 @@ def make_law(ctype: str, parameters: dict):
 
 
 def _beat(ctx, metrics) -> SimpleNamespace:
-    """The BeatMetrics fields the laws and the score card read (as conversion.beat_message)."""
-    return SimpleNamespace(t_start_s=ctx.t_start_s, rr_s=ctx.rr_s, heart_rate_bpm=float(metrics.heart_rate_bpm),
-                           mean_heart_rate_bpm=ctx.targets.mean_heart_rate_bpm, met=ctx.targets.met,
-                           resting_heart_rate_bpm=ctx.targets.resting_heart_rate_bpm,
-                           p_pvn_mean=float(metrics.p_pvn_mean), p_sas_mean=float(metrics.p_sas_mean),
-                           co=float(metrics.co))
+    """A BeatMetrics look-alike (as conversion.beat_message builds it): every metric of the
+    model's beat, the stream's beat clock and the beat's targets."""
+    fields = {k: float(v) for k, v in metrics.to_dict().items()}
+    fields.update(t_start_s=ctx.t_start_s, rr_s=ctx.rr_s, beat_index=ctx.beat_index,
+                  mean_heart_rate_bpm=ctx.targets.mean_heart_rate_bpm, met=ctx.targets.met,
+                  resting_heart_rate_bpm=ctx.targets.resting_heart_rate_bpm, rhythm=ctx.rhythm)
+    return SimpleNamespace(**fields)
 
 
 def closed_loop(task: dict) -> dict:
