@@ -148,6 +148,9 @@ def test_set_exercise_raises_heart_rate_and_output(ros, patient):
     assert ros.spin_until(lambda: any(e.kind == 'met' for e in events), 5)
     event = next(e for e in events if e.kind == 'met')
     assert event.value == 4.0 and event.name == '~/set_exercise'
+    # the parameter shows the change without applying it again: an echo would have been
+    # published before the service's own event on the same (reliable, ordered) topic
+    assert [e.name for e in events if e.kind == 'met'] == ['~/set_exercise']
 
 
 def test_set_heart_rate_ramps_linearly(ros, patient):

@@ -135,9 +135,13 @@ def test_protocol_heart_rates():
     assert [series_hr_bpm('SR', m) for m in '1468'] == [70, 90, 110, 130]
 
 
-def test_result_keys_match_the_model():
-    from af_hemo_ros.model.metrics import RESULT_KEYS as MODEL_KEYS
-    assert tuple(MODEL_KEYS) == tuple(RESULT_KEYS)
+def test_variables_are_the_models_result_keys_with_a_label_each():
+    from af_hemo_ros.analysis import variables
+    from af_hemo_ros.model.metrics import RESULT_UNITS
+    assert set(variables._LABELS) == set(RESULT_KEYS)
+    assert [v.key for v in variables.VARIABLES] == list(RESULT_KEYS)
+    assert variables.BY_KEY['CO'].unit == RESULT_UNITS['CO'] == 'l/min'
+    assert [k for k in RESULT_KEYS if variables.BY_KEY[k].sd_kind == 'signal'] == ['P_sas', 'P_pas', 'P_pvn']
 
 
 def test_check_summary():

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from af_hemo_ros.model import exercise, simulator
+from af_hemo_ros.model.simulator import MAX_HEART_RATE_BPM
 from af_hemo_ros.patient.rhythm import AF_CV, DEFAULT_OVERLAP_BEATS, AFRhythm, PacedRhythm
 from af_hemo_ros.analysis.engine import Engine, RunFailed, report_progress  # noqa: F401 (RunFailed re-exported)
 from af_hemo_ros.analysis.statistics import half_split_drift, slice_beats
@@ -99,16 +101,13 @@ def _number(x, what: str) -> float:
 
 
 def check_met(met) -> float:
-    m = _number(met, 'MET')
-    if not 1.0 <= m <= 8.0:
-        raise ValueError(f'MET must be in [1, 8] (the range of the paper\'s Table 1), got {met!r}')
-    return m
+    return exercise.check_met(met, 'MET')
 
 
 def check_hr(hr) -> float:
     h = _number(hr, 'heart rate')
-    if not 0.0 < h <= 250.0:
-        raise ValueError(f'heart rate must be in (0, 250] bpm, got {hr!r}')
+    if not 0.0 < h <= MAX_HEART_RATE_BPM:
+        raise ValueError(f'heart rate must be in (0, {MAX_HEART_RATE_BPM:g}] bpm, got {hr!r}')
     return h
 
 
@@ -124,11 +123,7 @@ def check_seed(seed) -> int:
     return int(seed)
 
 
-def check_rtol(rtol) -> float:
-    r = _number(rtol, 'rtol')
-    if not 1e-8 <= r <= 1e-3:
-        raise ValueError(f'rtol must be in [1e-8, 1e-3], got {rtol!r}')
-    return r
+check_rtol = simulator.check_rtol
 
 
 def check_jobs(jobs) -> int:

@@ -1,11 +1,16 @@
 """The 16 output variables of the study: result keys, display labels, units, SD kind.
 
-The keys are the result keys of docs/architecture.md. "signal" SD = SD of the continuous
-signal over the run (the mean pressures); "beat" SD = SD across beats (everything else).
+The keys, their units and which SD they carry are the model's (model/metrics.py RESULT_KEYS,
+RESULT_UNITS, SIGNAL_SD_FIELD: their one home); this module adds only how the paper writes
+them. "signal" SD = SD of the continuous signal over the run (the mean pressures); "beat" SD =
+SD across beats (everything else).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from af_hemo_ros.model.exercise import exercise_heart_rate
+from af_hemo_ros.model.metrics import RESULT_KEYS, RESULT_UNITS, SIGNAL_SD_FIELD
 
 
 @dataclass(frozen=True)
@@ -17,26 +22,17 @@ class Variable:
     decimals: int   # for tables
 
 
-VARIABLES: tuple[Variable, ...] = (
-    Variable('P_laed', 'P_la,ed', 'mmHg', 'beat', 2),
-    Variable('P_lved', 'P_lv,ed', 'mmHg', 'beat', 2),
-    Variable('V_laed', 'V_la,ed', 'ml', 'beat', 2),
-    Variable('V_lved', 'V_lv,ed', 'ml', 'beat', 2),
-    Variable('P_sas', 'P_sas (mean)', 'mmHg', 'signal', 2),
-    Variable('P_sas_dias', 'P_sas,dias', 'mmHg', 'beat', 2),
-    Variable('P_sas_syst', 'P_sas,syst', 'mmHg', 'beat', 2),
-    Variable('P_pas', 'P_pas (mean)', 'mmHg', 'signal', 2),
-    Variable('P_pas_dias', 'P_pas,dias', 'mmHg', 'beat', 2),
-    Variable('P_pas_syst', 'P_pas,syst', 'mmHg', 'beat', 2),
-    Variable('P_pvn', 'P_pvn (mean)', 'mmHg', 'signal', 2),
-    Variable('SV', 'SV', 'ml', 'beat', 2),
-    Variable('EF', 'EF', '%', 'beat', 2),
-    Variable('CO', 'CO', 'l/min', 'beat', 2),
-    Variable('TTI_min', 'TTI/min', 'mmHg s/min', 'beat', 0),
-    Variable('SW_min', 'SW/min', 'J/min', 'beat', 2),
-)
+# how the paper writes each result key; decimals in the tables (default 2)
+_LABELS = {'P_laed': 'P_la,ed', 'P_lved': 'P_lv,ed', 'V_laed': 'V_la,ed', 'V_lved': 'V_lv,ed',
+           'P_sas': 'P_sas (mean)', 'P_sas_dias': 'P_sas,dias', 'P_sas_syst': 'P_sas,syst',
+           'P_pas': 'P_pas (mean)', 'P_pas_dias': 'P_pas,dias', 'P_pas_syst': 'P_pas,syst',
+           'P_pvn': 'P_pvn (mean)', 'SV': 'SV', 'EF': 'EF', 'CO': 'CO', 'TTI_min': 'TTI/min',
+           'SW_min': 'SW/min'}
+_DECIMALS = {'TTI_min': 0}
 
-RESULT_KEYS: tuple[str, ...] = tuple(v.key for v in VARIABLES)
+VARIABLES: tuple[Variable, ...] = tuple(
+    Variable(k, _LABELS[k], RESULT_UNITS[k], 'signal' if k in SIGNAL_SD_FIELD else 'beat',
+             _DECIMALS.get(k, 2)) for k in RESULT_KEYS)
 BY_KEY: dict[str, Variable] = {v.key: v for v in VARIABLES}
 
 MET_LEVELS: tuple[str, ...] = ('1', '4', '6', '8')
@@ -46,12 +42,12 @@ EXERCISE_GRADES: tuple[str, ...] = ('4', '6', '8')
 
 RESTING_HR_BPM = {'SR': 70.0, 'SHR': 70.0, 'HHR': 100.0}
 """Resting (1 MET) heart rate of each series; exercise adds +20/+40/+60 bpm at 4/6/8 METs."""
-EXERCISE_HR_INCREMENT_BPM = {'1': 0.0, '4': 20.0, '6': 40.0, '8': 60.0}
 
 
 def series_hr_bpm(series: str, met: str) -> float:
-    """Heart rate of the paper's protocol for a series ('SR', 'SHR', 'HHR') at a MET key."""
-    return RESTING_HR_BPM[series] + EXERCISE_HR_INCREMENT_BPM[met]
+    """Heart rate of the paper's protocol for a series ('SR', 'SHR', 'HHR') at a MET key: the
+    model's exercise rule (model/exercise.py, Table 1) from the series' resting rate."""
+    return exercise_heart_rate(RESTING_HR_BPM[series], float(met))
 
 
 def check_summary(summary: dict, where: str = 'summary') -> None:

@@ -29,7 +29,6 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_namespace import validate_namespace
 from std_msgs.msg import Float64
@@ -38,16 +37,10 @@ from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent
 # rate limits and the command period have one home: the ROS-free laws module
 from af_hemo_ros.controllers.laws import (COMMAND_PERIOD_RANGE_S, DEFAULT_COMMAND_PERIOD_S,  # noqa: F401
                                           DEFAULT_MAX_BPM, DEFAULT_MIN_BPM, RATE_LIMITS_BPM)
+from af_hemo_ros.ros.qos import COMMAND_QOS, SUBSCRIBER_QOS
 from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
 
 DEFAULT_PATIENT = '/virtual_patient'
-# RELIABLE/VOLATILE like the patient's topics. Commands: keep last 10. Beats and events: a deep
-# queue, because faster than real time the patient can publish a burst of beats within one
-# executor round while a subscription takes one message per round; every beat must be seen.
-TOPIC_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-BEAT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
 def float_parameter(description: str, low: float, high: float, *, read_only: bool = False,
@@ -108,12 +101,12 @@ class RateController(Node):
         self.commands_sent = 0
 
         self.command_pub = self.create_publisher(
-            Float64, f'{self.patient}/heart_rate_command', TOPIC_QOS)
-        self.create_subscription(BeatMetrics, f'{self.patient}/beat', self._on_beat, BEAT_QOS)
-        self.create_subscription(PatientEvent, f'{self.patient}/events', self.on_event, BEAT_QOS)
+            Float64, f'{self.patient}/heart_rate_command', COMMAND_QOS)
+        self.create_subscription(BeatMetrics, f'{self.patient}/beat', self._on_beat, SUBSCRIBER_QOS)
+        self.create_subscription(PatientEvent, f'{self.patient}/events', self.on_event, SUBSCRIBER_QOS)
         if self.subscribe_state:
             self.create_subscription(HemodynamicState, f'{self.patient}/state', self.on_state,
-                                     BEAT_QOS)
+                                     SUBSCRIBER_QOS)
         # The node clock follows /clock (use_sim_time), so this period is simulation time.
         self.create_timer(self.command_period_s, self._on_command_timer)
 

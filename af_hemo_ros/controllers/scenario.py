@@ -26,7 +26,7 @@ from af_hemo_ros.errors import CliError
 from af_hemo_ros.controllers import scorecard
 # The patient's own limits (ROS-free modules), checked here before anything starts.
 from af_hemo_ros.patient.pacing import RTF_RANGE
-from af_hemo_ros.patient.setpoints import MET_RANGE
+from af_hemo_ros.model.exercise import MET_RANGE
 
 # Built-in controllers: scenario 'type' -> "module:Class".
 CONTROLLERS = {
@@ -305,7 +305,7 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
 
     from af_hemo_msgs.msg import BeatMetrics, PatientEvent
     from af_hemo_msgs.srv import SetExercise, StartRecording
-    from af_hemo_ros.controllers.base import BEAT_QOS
+    from af_hemo_ros.ros.qos import SUBSCRIBER_QOS
     from std_srvs.srv import Trigger
 
     patient_fqn = f'/{patient_name}'
@@ -322,8 +322,8 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
     try:
         driver = rclpy.create_node(f'scenario_driver_{label}', context=context)
         nodes.append(driver)
-        driver.create_subscription(BeatMetrics, f'{patient_fqn}/beat', beats.append, BEAT_QOS)
-        driver.create_subscription(PatientEvent, f'{patient_fqn}/events', events.append, BEAT_QOS)
+        driver.create_subscription(BeatMetrics, f'{patient_fqn}/beat', beats.append, SUBSCRIBER_QOS)
+        driver.create_subscription(PatientEvent, f'{patient_fqn}/events', events.append, SUBSCRIBER_QOS)
         set_exercise = driver.create_client(SetExercise, f'{patient_fqn}/set_exercise')
         set_params = driver.create_client(SetParameters, f'{patient_fqn}/set_parameters')
         start_rec = driver.create_client(StartRecording, f'{patient_fqn}/start_recording')

@@ -28,10 +28,12 @@ import yaml
 
 from .circulation import KS_INITIAL
 from .parameters import Parameters
+from .simulator import MAX_HEART_RATE_BPM
 
-MET_MIN = 1.0
-MET_MAX = 8.0
-MAX_HEART_RATE_BPM = 250.0
+# The one home of the MET range (Table 1 spans 1..8 METs); every entry point (node parameter,
+# ~/set_exercise, scenario files, study CLI) validates with check_met.
+MET_RANGE = (1.0, 8.0)
+MET_MIN, MET_MAX = MET_RANGE
 # K&S initial pressure of each Table 1 compliance [mmHg]: a compliance change at the same initial
 # state changes the circulating volume by ΔC·p0.
 _INITIAL_PRESSURE = {'C_sas': KS_INITIAL['p_sas'], 'C_sat': KS_INITIAL['p_sat'], 'C_svn': KS_INITIAL['p_svn']}
@@ -47,13 +49,17 @@ def table1() -> dict:
             'heart_rate_increase_bpm': np.asarray(data['heart_rate_increase_bpm'], dtype=float)}
 
 
-def check_met(met) -> float:
+def check_met(met, name: str = 'met') -> float:
+    """``met`` as float, or ValueError (naming ``name``) unless it is a finite number in MET_RANGE."""
+    if isinstance(met, bool):
+        raise ValueError(f'{name} must be a number, got {met!r}')
     try:
         m = float(met)
     except (TypeError, ValueError):
-        raise ValueError(f'met must be a number, got {met!r}') from None
+        raise ValueError(f'{name} must be a number, got {met!r}') from None
     if not math.isfinite(m) or not MET_MIN <= m <= MET_MAX:
-        raise ValueError(f'met must be in [{MET_MIN:g}, {MET_MAX:g}] (the range of Table 1), got {met!r}')
+        raise ValueError(f'{name} must be in [{MET_MIN:g}, {MET_MAX:g}] (the range of the paper\'s '
+                         f'Table 1), got {met!r}')
     return m
 
 

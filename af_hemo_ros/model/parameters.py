@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 
@@ -23,6 +23,11 @@ _STRING_FIELDS = {'valve_model': VALVE_MODELS, 'timing_rr': TIMING_RR_SOURCES,
 DEFAULT_PARAMETER_FILE = 'resting_calibrated.yaml'
 
 
+def quantity(default: float, unit: str):
+    """A numeric Parameters field with its unit as data (``Parameters.units()`` reads it)."""
+    return field(default=default, metadata={'unit': unit})
+
+
 @dataclass(frozen=True)
 class Parameters:
     """Resting (or exercise-adjusted) parameter set of the K&S closed-loop model.
@@ -31,145 +36,145 @@ class Parameters:
     """
 
     # --- chambers: p = p0 + E(t)(V - V0) ---------------------------------------------------
-    E_lv_max: float = 2.5
-    """LV end-systolic (maximum) elastance [mmHg/ml]."""
-    E_lv_min: float = 0.1
-    """LV diastolic (minimum) elastance [mmHg/ml]."""
-    V0_lv: float = 5.0
-    """LV unstressed volume [ml]."""
-    E_rv_max: float = 1.15
-    """RV maximum elastance [mmHg/ml]."""
-    E_rv_min: float = 0.1
-    """RV minimum elastance [mmHg/ml]."""
-    V0_rv: float = 10.0
-    """RV unstressed volume [ml]."""
-    E_la_max: float = 0.25
-    """LA maximum elastance (sinus rhythm only) [mmHg/ml]."""
-    E_la_min: float = 0.15
-    """LA minimum (passive) elastance [mmHg/ml]."""
-    V0_la: float = 4.0
-    """LA unstressed volume [ml]."""
-    E_ra_max: float = 0.25
-    """RA maximum elastance (sinus rhythm only) [mmHg/ml]."""
-    E_ra_min: float = 0.15
-    """RA minimum (passive) elastance [mmHg/ml]."""
-    V0_ra: float = 4.0
-    """RA unstressed volume [ml]."""
-    p0: float = 1.0
-    """Chamber pressure offset p0 [mmHg]."""
+    E_lv_max: float = quantity(2.5, 'mmHg/ml')
+    """LV end-systolic (maximum) elastance."""
+    E_lv_min: float = quantity(0.1, 'mmHg/ml')
+    """LV diastolic (minimum) elastance."""
+    V0_lv: float = quantity(5.0, 'ml')
+    """LV unstressed volume."""
+    E_rv_max: float = quantity(1.15, 'mmHg/ml')
+    """RV maximum elastance."""
+    E_rv_min: float = quantity(0.1, 'mmHg/ml')
+    """RV minimum elastance."""
+    V0_rv: float = quantity(10.0, 'ml')
+    """RV unstressed volume."""
+    E_la_max: float = quantity(0.25, 'mmHg/ml')
+    """LA maximum elastance (sinus rhythm only)."""
+    E_la_min: float = quantity(0.15, 'mmHg/ml')
+    """LA minimum (passive) elastance."""
+    V0_la: float = quantity(4.0, 'ml')
+    """LA unstressed volume."""
+    E_ra_max: float = quantity(0.25, 'mmHg/ml')
+    """RA maximum elastance (sinus rhythm only)."""
+    E_ra_min: float = quantity(0.15, 'mmHg/ml')
+    """RA minimum (passive) elastance."""
+    V0_ra: float = quantity(4.0, 'ml')
+    """RA unstressed volume."""
+    p0: float = quantity(1.0, 'mmHg')
+    """Chamber pressure offset p0."""
 
     # --- activation timing (docs/model.md "Calibration on all of Table 2") -----------------
-    T_vcp_1s: float = 0.30
-    """Ventricular contraction duration at RR = 1 s [s]; T_vcp = T_vcp_1s·(RR/1 s)^timing_exponent."""
-    T_vrp_1s: float = 0.15
-    """Ventricular relaxation duration at RR = 1 s [s]; T_vrp = T_vrp_1s·(RR/1 s)^timing_exponent."""
-    T_pwb_1s: float = 0.92
-    """Atrial P-wave onset at RR = 1 s [s]; onset = RR - (1 s - T_pwb_1s)·(RR/1 s)^atrial_timing_exponent."""
-    T_pww_1s: float = 0.09
-    """Atrial P-wave duration at RR = 1 s [s]; T_pww = T_pww_1s·(RR/1 s)^atrial_timing_exponent."""
-    timing_exponent: float = 0.5
-    """Exponent k of the ventricular timing law T = T_1s·(RR/1 s)^k (0.5: sqrt/Bazett-like,
-    model.md §1.1 [D]; 1: proportional to RR) [-]."""
-    atrial_timing_exponent: float = 0.5
-    """Exponent k_a of the P-wave lead and width, (RR/1 s)^k_a (0: fixed in seconds) [-]."""
+    T_vcp_1s: float = quantity(0.30, 's')
+    """Ventricular contraction duration at RR = 1 s; T_vcp = T_vcp_1s·(RR/1 s)^timing_exponent."""
+    T_vrp_1s: float = quantity(0.15, 's')
+    """Ventricular relaxation duration at RR = 1 s; T_vrp = T_vrp_1s·(RR/1 s)^timing_exponent."""
+    T_pwb_1s: float = quantity(0.92, 's')
+    """Atrial P-wave onset at RR = 1 s; onset = RR - (1 s - T_pwb_1s)·(RR/1 s)^atrial_timing_exponent."""
+    T_pww_1s: float = quantity(0.09, 's')
+    """Atrial P-wave duration at RR = 1 s; T_pww = T_pww_1s·(RR/1 s)^atrial_timing_exponent."""
+    timing_exponent: float = quantity(0.5, '')
+    """Exponent k (dimensionless) of the ventricular timing law T = T_1s·(RR/1 s)^k (0.5:
+    sqrt/Bazett-like, model.md §1.1 [D]; 1: proportional to RR)."""
+    atrial_timing_exponent: float = quantity(0.5, '')
+    """Exponent k_a of the P-wave lead and width, (RR/1 s)^k_a (0: fixed in seconds)."""
     timing_rr: str = 'beat'
     """RR that sets the activation durations: 'beat' (the current beat's RR) or 'running_mean'
     (an exponential running mean over timing_rr_beats beats, the current one included)."""
-    timing_rr_beats: float = 20.0
-    """Length N of the running mean (weight 1/N per beat) when timing_rr = 'running_mean' [beats]."""
+    timing_rr_beats: float = quantity(20.0, 'beats')
+    """Length N of the running mean (weight 1/N per beat) when timing_rr = 'running_mean'."""
 
     # --- valves --------------------------------------------------------------------------
     valve_model: str = 'dynamic'
     """'dynamic' (K&S leaflet-angle ODE) or 'orifice' (diode, no backflow)."""
-    CQ_mi: float = 400.0
-    """Mitral flow coefficient [ml s^-1 mmHg^-1/2]."""
-    CQ_ao: float = 350.0
-    """Aortic flow coefficient [ml s^-1 mmHg^-1/2]."""
-    CQ_ti: float = 400.0
-    """Tricuspid flow coefficient [ml s^-1 mmHg^-1/2]."""
-    CQ_po: float = 350.0
-    """Pulmonary flow coefficient [ml s^-1 mmHg^-1/2]."""
-    K_p: float = 5500.0
-    """Pressure-force coefficient of the leaflet ODE [rad s^-2 mmHg^-1]."""
-    K_f: float = 50.0
-    """Friction coefficient [s^-1]."""
-    K_b: float = 2.0
-    """Blood-motion (drag) coefficient [rad s^-2 per ml/s]."""
-    K_v_mi: float = 3.5
-    """Mitral vortex coefficient [rad s^-2 per ml/s]."""
-    K_v_ao: float = 7.0
-    """Aortic vortex coefficient [rad s^-2 per ml/s]."""
-    K_v_ti: float = 3.5
-    """Tricuspid vortex coefficient [rad s^-2 per ml/s]."""
-    K_v_po: float = 3.5
-    """Pulmonary vortex coefficient [rad s^-2 per ml/s]."""
-    theta_max_mi_deg: float = 75.0
-    """Mitral maximum opening angle [deg]."""
-    theta_max_ao_deg: float = 75.0
-    """Aortic maximum opening angle [deg] (lower it to model stenosis)."""
-    theta_max_ti_deg: float = 75.0
-    """Tricuspid maximum opening angle [deg]."""
-    theta_max_po_deg: float = 75.0
-    """Pulmonary maximum opening angle [deg]."""
-    theta_min_deg: float = 5.0
-    """Closed-leaflet angle of every valve [deg]."""
-    theta_max_healthy_deg: float = 75.0
-    """Healthy maximum angle used in the area-ratio denominator [deg]."""
+    CQ_mi: float = quantity(400.0, 'ml s^-1 mmHg^-1/2')
+    """Mitral flow coefficient."""
+    CQ_ao: float = quantity(350.0, 'ml s^-1 mmHg^-1/2')
+    """Aortic flow coefficient."""
+    CQ_ti: float = quantity(400.0, 'ml s^-1 mmHg^-1/2')
+    """Tricuspid flow coefficient."""
+    CQ_po: float = quantity(350.0, 'ml s^-1 mmHg^-1/2')
+    """Pulmonary flow coefficient."""
+    K_p: float = quantity(5500.0, 'rad s^-2 mmHg^-1')
+    """Pressure-force coefficient of the leaflet ODE."""
+    K_f: float = quantity(50.0, 's^-1')
+    """Friction coefficient."""
+    K_b: float = quantity(2.0, 'rad s^-2 per ml/s')
+    """Blood-motion (drag) coefficient."""
+    K_v_mi: float = quantity(3.5, 'rad s^-2 per ml/s')
+    """Mitral vortex coefficient."""
+    K_v_ao: float = quantity(7.0, 'rad s^-2 per ml/s')
+    """Aortic vortex coefficient."""
+    K_v_ti: float = quantity(3.5, 'rad s^-2 per ml/s')
+    """Tricuspid vortex coefficient."""
+    K_v_po: float = quantity(3.5, 'rad s^-2 per ml/s')
+    """Pulmonary vortex coefficient."""
+    theta_max_mi_deg: float = quantity(75.0, 'deg')
+    """Mitral maximum opening angle."""
+    theta_max_ao_deg: float = quantity(75.0, 'deg')
+    """Aortic maximum opening angle (lower it to model stenosis)."""
+    theta_max_ti_deg: float = quantity(75.0, 'deg')
+    """Tricuspid maximum opening angle."""
+    theta_max_po_deg: float = quantity(75.0, 'deg')
+    """Pulmonary maximum opening angle."""
+    theta_min_deg: float = quantity(5.0, 'deg')
+    """Closed-leaflet angle of every valve."""
+    theta_max_healthy_deg: float = quantity(75.0, 'deg')
+    """Healthy maximum angle used in the area-ratio denominator."""
 
     # --- systemic circulation --------------------------------------------------------------
-    R_sas: float = 0.003
-    """Aortic-sinus resistance [mmHg s/ml]."""
-    C_sas: float = 0.064
-    """Aortic-sinus compliance [ml/mmHg] (A2017 1 MET; K&S 0.08)."""
-    L_sas: float = 6.2e-5
-    """Aortic-sinus inertance [mmHg s^2/ml]."""
-    R_sat: float = 0.05
-    """Systemic artery resistance [mmHg s/ml]."""
-    C_sat: float = 1.28
-    """Systemic artery compliance [ml/mmHg] (A2017 1 MET; K&S 1.6)."""
-    L_sat: float = 0.0017
-    """Systemic artery inertance [mmHg s^2/ml]."""
-    R_sar: float = 0.44
-    """Systemic arteriole resistance [mmHg s/ml] (A2017 1 MET; K&S 0.5)."""
-    R_scp: float = 0.4576
-    """Systemic capillary resistance [mmHg s/ml] (A2017 1 MET; K&S 0.52)."""
-    R_svn: float = 0.075
-    """Systemic vein resistance [mmHg s/ml]."""
-    C_svn: float = 20.5
-    """Systemic vein compliance [ml/mmHg]."""
+    R_sas: float = quantity(0.003, 'mmHg s/ml')
+    """Aortic-sinus resistance."""
+    C_sas: float = quantity(0.064, 'ml/mmHg')
+    """Aortic-sinus compliance (A2017 1 MET; K&S 0.08)."""
+    L_sas: float = quantity(6.2e-5, 'mmHg s^2/ml')
+    """Aortic-sinus inertance."""
+    R_sat: float = quantity(0.05, 'mmHg s/ml')
+    """Systemic artery resistance."""
+    C_sat: float = quantity(1.28, 'ml/mmHg')
+    """Systemic artery compliance (A2017 1 MET; K&S 1.6)."""
+    L_sat: float = quantity(0.0017, 'mmHg s^2/ml')
+    """Systemic artery inertance."""
+    R_sar: float = quantity(0.44, 'mmHg s/ml')
+    """Systemic arteriole resistance (A2017 1 MET; K&S 0.5)."""
+    R_scp: float = quantity(0.4576, 'mmHg s/ml')
+    """Systemic capillary resistance (A2017 1 MET; K&S 0.52)."""
+    R_svn: float = quantity(0.075, 'mmHg s/ml')
+    """Systemic vein resistance."""
+    C_svn: float = quantity(20.5, 'ml/mmHg')
+    """Systemic vein compliance."""
 
     # --- pulmonary circulation ---------------------------------------------------------------
-    R_pas: float = 0.002
-    """Pulmonary artery-sinus resistance [mmHg s/ml]."""
-    C_pas: float = 0.18
-    """Pulmonary artery-sinus compliance [ml/mmHg]."""
-    L_pas: float = 5.2e-5
-    """Pulmonary artery-sinus inertance [mmHg s^2/ml]."""
-    R_pat: float = 0.01
-    """Pulmonary artery resistance [mmHg s/ml]."""
-    C_pat: float = 3.8
-    """Pulmonary artery compliance [ml/mmHg]."""
-    L_pat: float = 0.0017
-    """Pulmonary artery inertance [mmHg s^2/ml]."""
-    R_par: float = 0.05
-    """Pulmonary arteriole resistance [mmHg s/ml]."""
-    R_pcp: float = 0.0385
-    """Pulmonary capillary resistance [mmHg s/ml] (A2017 1 MET; K&S 0.25)."""
-    R_pvn: float = 0.006
-    """Pulmonary vein resistance [mmHg s/ml]."""
-    C_pvn: float = 20.5
-    """Pulmonary vein compliance [ml/mmHg]."""
+    R_pas: float = quantity(0.002, 'mmHg s/ml')
+    """Pulmonary artery-sinus resistance."""
+    C_pas: float = quantity(0.18, 'ml/mmHg')
+    """Pulmonary artery-sinus compliance."""
+    L_pas: float = quantity(5.2e-5, 'mmHg s^2/ml')
+    """Pulmonary artery-sinus inertance."""
+    R_pat: float = quantity(0.01, 'mmHg s/ml')
+    """Pulmonary artery resistance."""
+    C_pat: float = quantity(3.8, 'ml/mmHg')
+    """Pulmonary artery compliance."""
+    L_pat: float = quantity(0.0017, 'mmHg s^2/ml')
+    """Pulmonary artery inertance."""
+    R_par: float = quantity(0.05, 'mmHg s/ml')
+    """Pulmonary arteriole resistance."""
+    R_pcp: float = quantity(0.0385, 'mmHg s/ml')
+    """Pulmonary capillary resistance (A2017 1 MET; K&S 0.25)."""
+    R_pvn: float = quantity(0.006, 'mmHg s/ml')
+    """Pulmonary vein resistance."""
+    C_pvn: float = quantity(20.5, 'ml/mmHg')
+    """Pulmonary vein compliance."""
 
     # --- circulating volume -----------------------------------------------------------------
-    stressed_volume_ml: float = 1293.8
-    """Total circulating (stressed) volume sum(V_chambers) + sum(C·p) [ml]; conserved. The
+    stressed_volume_ml: float = quantity(1293.8, 'ml')
+    """Total circulating (stressed) volume sum(V_chambers) + sum(C·p); conserved. The
     K&S initial state gives 1293.8 ml with the 1-MET compliances."""
     exercise_volume_rule: str = 'initial_state'
     """How exercise changes the circulating volume (exercise.parameters_at_met): 'initial_state'
     (the Table 1 compliances at the K&S initial pressures, model.md §2.1 [D]), 'none', or
     'slope' (exercise_volume_ml_per_met per MET above 1)."""
-    exercise_volume_ml_per_met: float = 0.0
-    """Circulating-volume change per MET above 1 when exercise_volume_rule = 'slope' [ml/MET]."""
+    exercise_volume_ml_per_met: float = quantity(0.0, 'ml/MET')
+    """Circulating-volume change per MET above 1 when exercise_volume_rule = 'slope'."""
 
     def __post_init__(self):
         validate(self)
@@ -184,6 +189,11 @@ class Parameters:
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def units(cls) -> dict[str, str]:
+        """Unit of every numeric field (as declared with ``quantity``; '' = dimensionless)."""
+        return {f.name: f.metadata['unit'] for f in fields(cls) if 'unit' in f.metadata}
 
     @classmethod
     def from_dict(cls, data: dict) -> 'Parameters':

@@ -32,6 +32,9 @@ def _coefficient_tuple(method: str):
 # rodas4 at rtol 1e-3: every per-beat metric within ~0.25 % of a 1e-5 s RK4 reference, ~700x real time
 # (benchmarks/bench_model.py measures both)
 DEFAULT_RTOL = 1e-3
+# tolerances the entry points accept (`af-hemo study --rtol`, the node's rtol parameter): tighter
+# than 1e-8 only costs time, looser than DEFAULT_RTOL loses the accuracy quoted above
+RTOL_RANGE = (1e-8, DEFAULT_RTOL)
 DEFAULT_RK4_DT_S = 5e-5
 # absolute tolerances at DEFAULT_RTOL (scaled with rtol): volumes ml, pressures mmHg, inductor
 # flows ml/s, leaflet angles rad, angular velocities rad/s
@@ -40,6 +43,19 @@ DEFAULT_ATOL = (0.05, 0.05, 0.5, 0.005, 5.0)
 # (~rtol/10 on a metric) stays below STEADY_STATE_TOL_FLOOR, the smallest tolerance honoured
 STEADY_STATE_RTOL = 1e-5
 STEADY_STATE_TOL_FLOOR = 1e-5
+
+
+def check_rtol(rtol) -> float:
+    """``rtol`` as float, or ValueError unless it is a finite number in RTOL_RANGE."""
+    if isinstance(rtol, bool):
+        raise ValueError(f'rtol must be a number, got {rtol!r}')
+    try:
+        r = float(rtol)
+    except (TypeError, ValueError):
+        raise ValueError(f'rtol must be a number, got {rtol!r}') from None
+    if not (math.isfinite(r) and RTOL_RANGE[0] <= r <= RTOL_RANGE[1]):
+        raise ValueError(f'rtol must be in [{RTOL_RANGE[0]:g}, {RTOL_RANGE[1]:g}], got {rtol!r}')
+    return r
 
 
 class NumericalInstabilityError(RuntimeError):

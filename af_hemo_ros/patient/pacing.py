@@ -16,7 +16,8 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-NS_PER_S = 1_000_000_000
+from af_hemo_ros.timebase import NS_PER_S
+
 RTF_RANGE = (0.1, 100.0)
 
 

@@ -18,10 +18,13 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-# Limits on what callers may ask for (validated here so every entry point agrees).
-MET_RANGE = (1.0, 8.0)                    # the paper's Table 1 spans 1..8 METs
+from af_hemo_ros.model.exercise import MET_RANGE, check_met
+from af_hemo_ros.model.simulator import MAX_HEART_RATE_BPM
+
+# Limits on what callers may ask for (validated here so every entry point agrees). The MET
+# range is the model's (MET_RANGE, re-exported for the node's parameter table).
 RESTING_HR_RANGE_BPM = (30.0, 190.0)      # +60 bpm at 8 METs stays within the model's 250 bpm
-COMMAND_HR_RANGE_BPM = (0.0, 250.0)       # (exclusive, inclusive]: the model's HR limit
+COMMAND_HR_RANGE_BPM = (0.0, MAX_HEART_RATE_BPM)   # (exclusive, inclusive]: the model's HR limit
 MAX_RAMP_S = 3600.0
 
 
@@ -89,7 +92,7 @@ class Setpoints:
     def __init__(self, met: float, resting_heart_rate_bpm: float,
                  exercise_rule: Callable[[float, float], float], command_timeout_s: float = 5.0):
         self._rule = exercise_rule
-        self.met_ramp = LinearRamp.constant(check_finite_in('met', met, *MET_RANGE, 'MET'))
+        self.met_ramp = LinearRamp.constant(check_met(met))
         self.resting_ramp = LinearRamp.constant(
             check_finite_in('resting_heart_rate_bpm', resting_heart_rate_bpm, *RESTING_HR_RANGE_BPM, 'bpm'))
         self.hold = False
@@ -99,7 +102,7 @@ class Setpoints:
 
     # ---- changes ------------------------------------------------------------------------------
     def set_met(self, met, ramp_s, t_now_s: float) -> None:
-        met = check_finite_in('met', met, *MET_RANGE, 'MET')
+        met = check_met(met)
         self.met_ramp = self.met_ramp.towards(met, t_now_s, check_ramp(ramp_s))
 
     def set_resting_heart_rate(self, bpm, ramp_s, t_now_s: float, hold: bool | None = None) -> None:

@@ -34,8 +34,8 @@ from af_hemo_ros.model import NumericalInstabilityError, Parameters, Simulator, 
 from af_hemo_ros.patient.rhythm import (DEFAULT_BLOCK_BEATS, DEFAULT_OVERLAP_BEATS, RHYTHM_KINDS,
                                 RhythmGenerator, make_rhythm)
 from af_hemo_ros.patient.setpoints import BeatTargets, Setpoints
+from af_hemo_ros.timebase import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 # A beat that fails this many times in a row after steady-state resets: go back to the
 # start-up targets as well (the targets themselves are then the likely cause).
 MAX_CONSECUTIVE_FAILURES = 3

@@ -43,6 +43,7 @@ from af_hemo_ros import __version__
 from af_hemo_ros.recording.qos_yaml import offered_qos_profiles_string, qos_to_dict
 from af_hemo_ros.recording.schema import message_definition, type_hash, type_name_of
 from af_hemo_ros.recording.yaml_emit import emit_block
+from af_hemo_ros.timebase import join_ns
 
 METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
@@ -109,7 +110,7 @@ def resolve_bag_dir(recording_dir: str, name: str | None) -> tuple[str, str]:
 def header_stamp_ns(msg) -> int:
     """``msg.header.stamp`` in nanoseconds."""
     stamp = msg.header.stamp
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return join_ns(stamp.sec, stamp.nanosec)
 
 
 def _serialize(msg) -> bytes:

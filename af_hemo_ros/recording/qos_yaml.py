@@ -10,6 +10,7 @@ from DDS reports "infinite" as ``{sec: 9223372036, nsec: 854775807}``).
 from __future__ import annotations
 
 from af_hemo_ros.recording.yaml_emit import emit_block
+from af_hemo_ros.timebase import split_ns
 
 # v8 integer codes (rmw enum values), for reading older bags.
 _V8_HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
@@ -20,7 +21,8 @@ _V8_LIVELINESS = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node', 3: '
 
 
 def _duration(nanoseconds: int) -> dict:
-    return {'sec': int(nanoseconds) // 1_000_000_000, 'nsec': int(nanoseconds) % 1_000_000_000}
+    sec, nsec = split_ns(nanoseconds)
+    return {'sec': sec, 'nsec': nsec}
 
 
 def qos_to_dict(qos) -> dict:

@@ -9,10 +9,11 @@ time. ``start``/``stop`` return ``(success, message, bag path)`` and never raise
 from __future__ import annotations
 
 from af_hemo_ros.ros.qos import DATA_QOS, LATCHED_QOS
+from af_hemo_ros.timebase import join_ns
 
 
 def _stamp_ns(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    return join_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 class RecordingHook:

@@ -7,11 +7,7 @@ message happens to be sent.
 from __future__ import annotations
 
 import array
-import ast
-import functools
-import inspect
 import math
-import re
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -21,8 +17,7 @@ from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, Patien
 from af_hemo_ros import __version__
 from af_hemo_ros.model import METRIC_NAMES, SIGNAL_NAMES, SIGNAL_UNITS, Parameters
 from af_hemo_ros.patient.stream import BeatContext, SampleBlock
-
-NS_PER_S = 1_000_000_000
+from af_hemo_ros.timebase import NS_PER_S, split_ns
 
 _SIGNAL_COLUMN = {name: i for i, name in enumerate(SIGNAL_NAMES)}
 STATE_SIGNALS = tuple(n for n in SIGNAL_NAMES if n in HemodynamicState.get_fields_and_field_types())
@@ -34,8 +29,8 @@ _BEAT_FIELDS = tuple(n for n in METRIC_NAMES
 
 
 def time_msg(ns: int) -> Time:
-    ns = int(ns)
-    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+    sec, nanosec = split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def header(stamp_ns: int, frame_id: str = '') -> Header:
@@ -161,33 +156,14 @@ def _text(value) -> str:
 MODEL_NAME = 'Korakianitis-Shi lumped model (Anselmino et al. 2017 AF exercise study)'
 
 
-@functools.lru_cache(maxsize=1)
-def parameter_units() -> dict[str, str]:
-    """Unit of each Parameters field, read from its docstring's trailing ``[unit]``."""
-    units: dict[str, str] = {}
-    try:
-        tree = ast.parse(inspect.getsource(Parameters))
-    except (OSError, TypeError, SyntaxError):
-        return units
-    body = tree.body[0].body
-    for stmt, nxt in zip(body, body[1:]):
-        if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
-                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
-                and isinstance(nxt.value.value, str)):
-            found = re.findall(r'\[([^\]]*)\]', nxt.value.value)
-            units[stmt.target.id] = found[0] if found else ''
-    return units
-
-
 def info_message(stamp_ns: int, epoch_ns: int, parameters: Parameters, parameters_yaml: str, *,
                  rhythm: str, seed: int, real_time_factor: float, state_rate_hz: float,
                  sample_rate_hz: float, waveform_chunk_s: float) -> PatientInfo:
     """The latched description of the stream: rates, units, model version, parameter set."""
-    units = parameter_units()
+    units = Parameters.units()
     numeric = [(k, v) for k, v in parameters.to_dict().items()
                if isinstance(v, (int, float)) and not isinstance(v, bool)]
-    signal_units = [SIGNAL_UNITS[n] if isinstance(SIGNAL_UNITS, dict) else SIGNAL_UNITS[i]
-                    for i, n in enumerate(SIGNAL_NAMES)]
+    signal_units = [SIGNAL_UNITS[n] for n in SIGNAL_NAMES]
     return PatientInfo(
         header=header(stamp_ns), model_name=MODEL_NAME, model_version=__version__, rhythm=rhythm,
         seed=int(seed), real_time_factor=float(real_time_factor), state_rate_hz=float(state_rate_hz),

@@ -38,12 +38,14 @@ from af_hemo_ros.patient.rhythm import RHYTHM_KINDS
 from af_hemo_ros.ros import conversion
 from af_hemo_ros.ros.bag_hook import RecordingHook
 from af_hemo_ros.ros.console import ConsoleSummary, banner_text
-from af_hemo_ros.ros.node_parameters import PARAMETERS, SPECS, integers_to_doubles
-from af_hemo_ros.patient.pacing import NS_PER_S, PacingClock
+from af_hemo_ros.ros.node_parameters import (EFFECTS, PARAMETERS, SPECS, check_together,
+                                             integers_to_doubles)
+from af_hemo_ros.patient.pacing import PacingClock
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
 from af_hemo_ros.patient.setpoints import Setpoints
 from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
-from af_hemo_ros.patient.stream import CompletedBeat, PatientStream, SampleBlock, check_rates
+from af_hemo_ros.patient.stream import CompletedBeat, PatientStream, SampleBlock
+from af_hemo_ros.timebase import NS_PER_S
 
 NODE_NAME = 'virtual_patient'
 TICK_HZ = 100.0                 # pacing timer (steady clock)
@@ -57,8 +59,6 @@ CATCH_UP_TICKS = 1.0
 RECORDED_TOPICS = (('~/state', HemodynamicState), ('~/beat', BeatMetrics),
                    ('~/events', PatientEvent), ('~/info', PatientInfo),
                    ('~/heart_rate_command', Float64))
-# Setting one of these restarts the RR sequence even when the value does not change.
-RR_RESTART_PARAMETERS = ('seed', 'rr_block_beats')
 
 
 class VirtualPatientNode(Node):
@@ -85,7 +85,10 @@ class VirtualPatientNode(Node):
             reason = SPECS[name].check(value)
             if reason:
                 raise ValueError(reason)
-        check_rates(self._values['state_rate_hz'], self._values['sample_rate_hz'])
+        reason = check_together(self._values)
+        if reason:
+            raise ValueError(reason)
+        self._effects = self._effect_handlers()
 
         v = self._values
         self._base = (load_parameters(v['parameters_file']) if v['parameters_file']
@@ -103,7 +106,6 @@ class VirtualPatientNode(Node):
         self._console = console
         if console is None and v['console']:
             self._console = ConsoleSummary()
-        self._syncing = False           # True while the node mirrors a service call into a parameter
         self._recording = RecordingHook(self)
 
         self._pub_state = self.create_publisher(HemodynamicState, '~/state', DATA_QOS)
@@ -276,91 +278,117 @@ class VirtualPatientNode(Node):
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
             proposed[p.name] = p.value
-        try:
-            check_rates(proposed['state_rate_hz'], proposed['sample_rate_hz'])
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        reason = check_together(proposed)
+        return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
-        changed = {}
+        """Post-set callback: put every accepted change into effect through its table effect.
+
+        ``self._values`` holds the values in effect. A parameter equal to it is already in
+        effect (a service call that mirrored its change, see _mirror_parameters) and is skipped,
+        unless its row says ``restart_on_set``. All values are stored first, so the effects of
+        one call (e.g. rhythm and seed together) see each other.
+        """
+        changed = []
         for p in parameters:
-            if p.name in SPECS and (p.value != self._values[p.name] or p.name in RR_RESTART_PARAMETERS):
-                changed[p.name] = (self._values[p.name], p.value)
-                self._values[p.name] = p.value
-        if not changed or self._syncing:
-            return
-        t = self._stream.reached_ns / NS_PER_S
-        info_changed = False
-        for name, (old, new) in changed.items():
-            if name == 'met':
-                self._setpoints.set_met(new, 0.0, t)
-                self._event('met', name, old, new, new, 0.0,
-                            f'MET {old:g} -> {new:g} at the next beat (parameter)')
-            elif name == 'resting_heart_rate_bpm':
-                self._setpoints.set_resting_heart_rate(new, 0.0, t)
-                self._event('heart_rate', name, old, new, new, 0.0,
-                            f'resting heart rate {old:g} -> {new:g} bpm at the next beat (parameter)')
-            elif name in ('rhythm', 'seed', 'rr_block_beats'):
-                # all of them in one call (and met / heart rate with them) take effect together
-                v = self._values
-                self._stream.set_rhythm(v['rhythm'], seed=v['seed'], rr_block_beats=v['rr_block_beats'])
-                what = f'{name} {old} -> {new}' if old != new else f'{name} {new} (set again)'
-                self._event('parameter' if name == 'rr_block_beats' else name, name, old, new,
-                            math.nan if name == 'rhythm' else float(new), 0.0,
-                            f'{what}: RR sequence restarted from seed {v["seed"]} '
-                            f'(block {v["rr_block_beats"]} beats) at the next beat')
-                info_changed = True
-            elif name == 'real_time_factor':
-                self._pacing.set_real_time_factor(new)
-                self._event('parameter', name, old, new, new, 0.0, f'real_time_factor {old:g} -> {new:g}')
-                info_changed = True
-            elif name in ('state_rate_hz', 'sample_rate_hz'):
-                self._stream.set_rates(self._values['state_rate_hz'], self._values['sample_rate_hz'])
-                self._event('parameter', name, old, new, new, 0.0, f'{name} {old:g} -> {new:g} from the next beat')
-                info_changed = True
-            elif name == 'waveform_chunk_s':
-                flushed: list = []
-                self._chunker.set_chunk_s(new, self._epoch_ns, flushed)
-                for chunk in flushed:
-                    self._pub_waveforms.publish(chunk)
-                self._event('parameter', name, old, new, new, 0.0, f'waveform_chunk_s {old:g} -> {new:g}')
-                info_changed = True
-            elif name == 'heart_rate_command_timeout_s':
-                self._setpoints.command_timeout_s = float(new)
-                self._event('parameter', name, old, new, new, 0.0,
-                            f'heart_rate_command_timeout_s {old:g} -> {new:g}')
-            elif name == 'record':
-                ok, message, _ = self._start_recording('') if new else self._stop_recording()
-                if not ok:
-                    self.get_logger().error(message)
-            elif name == 'console':
-                self._console = ConsoleSummary() if new else None
-            else:   # publish_clock, recording_dir: read where used
-                self._event('parameter', name, old, new, message=f'{name} {old} -> {new}')
-        if info_changed:
+            spec = SPECS.get(p.name)
+            if spec is None or (p.value == self._values[p.name] and not spec.restart_on_set):
+                continue
+            changed.append((spec, self._values[p.name], p.value))
+            self._values[p.name] = p.value
+        for spec, old, new in changed:
+            self._effects[spec.effect](spec.name, old, new)
+        if any(spec.in_info for spec, _, _ in changed):
             self._publish_info()
 
-    def _sync_parameters(self, **values) -> None:
-        """Mirror a service-made change into the parameters (no second event)."""
-        self._syncing = True
-        try:
-            self.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        finally:
-            self._syncing = False
+    def _mirror_parameters(self, **values) -> None:
+        """Show a change a service call already put into effect in the ROS parameters.
+
+        The values in effect are updated first, so the post-set callback finds nothing to do
+        (no second event, no flag): parameters stay truthful without echoing the change.
+        """
+        self._values.update(values)
+        for result in self.set_parameters([Parameter(k, value=v) for k, v in values.items()]):
+            if not result.successful:
+                self.get_logger().error(f'parameters do not show {values}: {result.reason}')
+
+    def _sim_time_s(self) -> float:
+        return self._stream.reached_ns / NS_PER_S
+
+    # ---- effects of a parameter change (node_parameters.ParamSpec.effect) ------------------------
+    def _effect_handlers(self) -> dict:
+        effects = {'read': self._on_read_parameter, 'met': self._on_met_parameter,
+                   'resting_heart_rate': self._on_resting_heart_rate_parameter,
+                   'rr_sequence': self._on_rr_sequence_parameter, 'pacing': self._on_pacing_parameter,
+                   'rates': self._on_rates_parameter, 'waveform_chunk': self._on_waveform_chunk_parameter,
+                   'command_timeout': self._on_command_timeout_parameter,
+                   'recording': self._on_record_parameter, 'console': self._on_console_parameter}
+        missing = EFFECTS - set(effects)
+        if missing:
+            raise RuntimeError(f'node_parameters names effects the node lacks: {sorted(missing)}')
+        return effects
+
+    def _on_read_parameter(self, name, old, new) -> None:
+        self._event('parameter', name, old, new, message=f'{name} {old} -> {new}')
+
+    def _on_met_parameter(self, name, old, new) -> None:
+        self._setpoints.set_met(new, 0.0, self._sim_time_s())
+        self._event('met', name, old, new, new, 0.0, f'MET {old:g} -> {new:g} at the next beat (parameter)')
+
+    def _on_resting_heart_rate_parameter(self, name, old, new) -> None:
+        self._setpoints.set_resting_heart_rate(new, 0.0, self._sim_time_s())
+        self._event('heart_rate', name, old, new, new, 0.0,
+                    f'resting heart rate {old:g} -> {new:g} bpm at the next beat (parameter)')
+
+    def _on_rr_sequence_parameter(self, name, old, new) -> None:
+        v = self._values
+        self._stream.set_rhythm(v['rhythm'], seed=v['seed'], rr_block_beats=v['rr_block_beats'])
+        what = f'{name} {old} -> {new}' if old != new else f'{name} {new} (set again)'
+        self._event('parameter' if name == 'rr_block_beats' else name, name, old, new,
+                    math.nan if name == 'rhythm' else float(new), 0.0,
+                    f'{what}: RR sequence restarted from seed {v["seed"]} '
+                    f'(block {v["rr_block_beats"]} beats) at the next beat')
+
+    def _on_pacing_parameter(self, name, old, new) -> None:
+        self._pacing.set_real_time_factor(new)
+        self._event('parameter', name, old, new, new, 0.0, f'real_time_factor {old:g} -> {new:g}')
+
+    def _on_rates_parameter(self, name, old, new) -> None:
+        self._stream.set_rates(self._values['state_rate_hz'], self._values['sample_rate_hz'])
+        self._event('parameter', name, old, new, new, 0.0, f'{name} {old:g} -> {new:g} from the next beat')
+
+    def _on_waveform_chunk_parameter(self, name, old, new) -> None:
+        flushed: list = []
+        self._chunker.set_chunk_s(new, self._epoch_ns, flushed)
+        for chunk in flushed:
+            self._pub_waveforms.publish(chunk)
+        self._event('parameter', name, old, new, new, 0.0, f'waveform_chunk_s {old:g} -> {new:g}')
+
+    def _on_command_timeout_parameter(self, name, old, new) -> None:
+        self._setpoints.command_timeout_s = float(new)
+        self._event('parameter', name, old, new, new, 0.0,
+                    f'heart_rate_command_timeout_s {old:g} -> {new:g}')
+
+    def _on_record_parameter(self, name, old, new) -> None:
+        ok, message, _ = self._start_recording('') if new else self._stop_recording()
+        if not ok:
+            self.get_logger().error(message)
+
+    def _on_console_parameter(self, name, old, new) -> None:
+        self._console = ConsoleSummary() if new else None
 
     # ------------------------------------------------------------------------------------------
     # services and commands (set targets only; the stream applies them at the next beat)
     # ------------------------------------------------------------------------------------------
     def _on_set_exercise(self, request, response):
-        t = self._stream.reached_ns / NS_PER_S
+        t = self._sim_time_s()
         old = self._setpoints.met_ramp.value_at(t)
         try:
             self._setpoints.set_met(request.met, request.ramp_s, t)
         except ValueError as exc:
             response.success, response.message = False, str(exc)
             return response
-        self._sync_parameters(met=float(request.met))
+        self._mirror_parameters(met=float(request.met))
         how = f'over {request.ramp_s:g} s' if request.ramp_s > 0 else 'at the next beat'
         response.success = True
         response.message = f'MET {old:.3g} -> {request.met:g} {how}'
@@ -369,7 +397,7 @@ class VirtualPatientNode(Node):
         return response
 
     def _on_set_heart_rate(self, request, response):
-        t = self._stream.reached_ns / NS_PER_S
+        t = self._sim_time_s()
         old = self._setpoints.resting_ramp.value_at(t)
         try:
             self._setpoints.set_resting_heart_rate(request.heart_rate_bpm, request.ramp_s, t,
@@ -378,7 +406,7 @@ class VirtualPatientNode(Node):
             response.success, response.message = False, str(exc)
             response.mean_heart_rate_bpm = self._setpoints.final().mean_heart_rate_bpm
             return response
-        self._sync_parameters(resting_heart_rate_bpm=float(request.heart_rate_bpm))
+        self._mirror_parameters(resting_heart_rate_bpm=float(request.heart_rate_bpm))
         final = self._setpoints.final()
         how = f'over {request.ramp_s:g} s' if request.ramp_s > 0 else 'at the next beat'
         rule = 'held whatever the MET' if request.hold else 'exercise rule applies'
@@ -403,16 +431,16 @@ class VirtualPatientNode(Node):
 
     def _restore_start_targets(self) -> None:
         met, hr = self._start_targets
-        t = self._stream.reached_ns / NS_PER_S
+        t = self._sim_time_s()
         self._setpoints.set_met(met, 0.0, t)
         self._setpoints.set_resting_heart_rate(hr, 0.0, t, hold=False)
         self._setpoints.command_bpm = None
-        self._sync_parameters(met=float(met), resting_heart_rate_bpm=float(hr))
+        self._mirror_parameters(met=float(met), resting_heart_rate_bpm=float(hr))
 
     def _on_heart_rate_command(self, msg: Float64) -> None:
         self._recording.write('~/heart_rate_command', msg, self._stamp_now())   # also if refused
         try:
-            started = self._setpoints.command(msg.data, self._stream.reached_ns / NS_PER_S)
+            started = self._setpoints.command(msg.data, self._sim_time_s())
         except ValueError as exc:
             self.get_logger().warning(f'ignoring heart_rate_command: {exc}', throttle_duration_sec=5.0)
             return
@@ -434,7 +462,7 @@ class VirtualPatientNode(Node):
             self._event('recording', '~/start_recording', new_value=path, message=message)
             self._recording.write('~/info', self._info)
             if not self._values['record']:
-                self._sync_parameters(record=True)
+                self._mirror_parameters(record=True)
         return ok, message, path
 
     def _stop_recording(self):
@@ -442,7 +470,7 @@ class VirtualPatientNode(Node):
         if ok:
             self._event('recording', '~/stop_recording', old_value=path, message=message)
             if self._values['record']:
-                self._sync_parameters(record=False)
+                self._mirror_parameters(record=False)
         return ok, message, path
 
     def _on_start_recording(self, request, response):

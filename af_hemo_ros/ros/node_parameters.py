@@ -1,8 +1,20 @@
-"""The virtual_patient's ROS parameters as data: names, defaults, ranges, meaning.
+"""The virtual_patient's ROS parameters as data: names, defaults, ranges, meaning, effect.
 
-``PARAMETERS`` is the single table the node declares from and docs/node.md documents.
-Floats are declared as DOUBLE; an INTEGER value given for one (``met:=4``) is converted by
-:func:`integers_to_doubles`, installed as a pre-set callback (ros.md §3.2).
+``PARAMETERS`` is the single table the node declares from, validates with and docs/node.md
+documents. Each row says how the node applies a change (``effect``, a key of the node's effect
+handlers, see ``VirtualPatientNode._effects``):
+
+* ``read`` (default): read where it is used (e.g. ``recording_dir`` when a recording starts);
+  a change only emits a ``parameter`` event. Adding such a parameter is this one row.
+* ``met``, ``resting_heart_rate``: new targets for the next beat (Setpoints);
+* ``rr_sequence``: rhythm, seed and block length restart the RR sequence together;
+* ``pacing``, ``rates``, ``waveform_chunk``, ``command_timeout``, ``recording``, ``console``.
+
+``restart_on_set``: setting the parameter acts even when the value is unchanged (seed).
+``in_info``: the value is part of the latched ~/info, which is republished after a change.
+Validation lives here too: :meth:`ParamSpec.check` (type, range, choices) per value and
+:func:`check_together` across values. Floats are declared as DOUBLE; an INTEGER value given for
+one (``met:=4``) is converted by :func:`integers_to_doubles`, a pre-set callback (ros.md §3.2).
 """
 from __future__ import annotations
 
@@ -13,13 +25,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.parameter import Parameter
 
-from af_hemo_ros.model.simulator import DEFAULT_RTOL
+from af_hemo_ros.model.exercise import MET_RANGE
+from af_hemo_ros.model.simulator import DEFAULT_RTOL, RTOL_RANGE
 from af_hemo_ros.patient.rhythm import DEFAULT_BLOCK_BEATS, RHYTHM_KINDS
 from af_hemo_ros.patient.pacing import RTF_RANGE
-from af_hemo_ros.patient.setpoints import MET_RANGE, RESTING_HR_RANGE_BPM
-from af_hemo_ros.patient.stream import MAX_RR_BLOCK_BEATS, MIN_RR_BLOCK_BEATS
+from af_hemo_ros.patient.setpoints import RESTING_HR_RANGE_BPM
+from af_hemo_ros.patient.stream import MAX_RR_BLOCK_BEATS, MIN_RR_BLOCK_BEATS, check_rates
 
-RTOL_RANGE = (1e-8, 1e-3)    # as `af-hemo study --rtol` (analysis/runner.py check_rtol)
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -35,6 +47,9 @@ class ParamSpec:
     high: float | None = None
     choices: tuple = ()
     read_only: bool = False
+    effect: str = 'read'
+    restart_on_set: bool = False
+    in_info: bool = False
 
     @property
     def type(self) -> int:
@@ -70,30 +85,37 @@ class ParamSpec:
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('met', 1.0, 'exercise level; a change is a step at the next beat '
-              '(~/set_exercise ramps)', 'MET', *MET_RANGE),
+              '(~/set_exercise ramps)', 'MET', *MET_RANGE, effect='met'),
     ParamSpec('resting_heart_rate_bpm', 70.0, 'mean ventricular rate at rest (1 MET); the exercise '
-              'rule adds +20/+40/+60 bpm at 4/6/8 METs', 'bpm', *RESTING_HR_RANGE_BPM),
+              'rule adds +20/+40/+60 bpm at 4/6/8 METs', 'bpm', *RESTING_HR_RANGE_BPM,
+              effect='resting_heart_rate'),
     ParamSpec('rhythm', 'af', "'af' (irregular EMG RR, passive atria), 'sinus' (regular RR, active "
               "atria) or 'paced' (regular RR at the target rate, passive atria)",
-              choices=tuple(RHYTHM_KINDS)),
+              choices=tuple(RHYTHM_KINDS), effect='rr_sequence', in_info=True),
     ParamSpec('seed', 0, 'seed of the RR-interval generator; setting it (even to its current '
-              'value) restarts the RR sequence from that seed at the next beat', '', 0, 2 ** 32 - 1),
+              'value) restarts the RR sequence from that seed at the next beat', '', 0, 2 ** 32 - 1,
+              effect='rr_sequence', restart_on_set=True, in_info=True),
     ParamSpec('rr_block_beats', DEFAULT_BLOCK_BEATS, 'FFT block length of the AF (and sinus) '
               'pink-noise RR generator; setting it restarts the RR sequence from seed at the next '
               'beat. Set it to the run length (warm-up + beats) to draw exactly the RR series of '
-              'an `af-hemo study` run', 'beats', MIN_RR_BLOCK_BEATS, MAX_RR_BLOCK_BEATS),
-    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall-clock second', '', *RTF_RANGE),
+              'an `af-hemo study` run', 'beats', MIN_RR_BLOCK_BEATS, MAX_RR_BLOCK_BEATS,
+              effect='rr_sequence', restart_on_set=True, in_info=True),
+    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall-clock second', '', *RTF_RANGE,
+              effect='pacing', in_info=True),
     ParamSpec('state_rate_hz', 100.0, 'rate of ~/state (sample_rate_hz must be an integer multiple)',
-              'Hz', 1.0, 1000.0),
-    ParamSpec('sample_rate_hz', 500.0, 'sample rate of ~/waveforms', 'Hz', 1.0, 5000.0),
-    ParamSpec('waveform_chunk_s', 0.05, 'duration of one ~/waveforms message', 's', 0.001, 1.0),
+              'Hz', 1.0, 1000.0, effect='rates', in_info=True),
+    ParamSpec('sample_rate_hz', 500.0, 'sample rate of ~/waveforms', 'Hz', 1.0, 5000.0,
+              effect='rates', in_info=True),
+    ParamSpec('waveform_chunk_s', 0.05, 'duration of one ~/waveforms message', 's', 0.001, 1.0,
+              effect='waveform_chunk', in_info=True),
     ParamSpec('publish_clock', True, 'publish /clock (epoch + t_sim) also at real_time_factor 1, '
               'for use_sim_time consumers; always published at other factors. Set false when '
               'several patients share a domain at 1x (only one node should own /clock)'),
     ParamSpec('heart_rate_command_timeout_s', 5.0, 'simulation time after the last '
-              '~/heart_rate_command before the exercise rule takes over again', 's', 0.1, 3600.0),
+              '~/heart_rate_command before the exercise rule takes over again', 's', 0.1, 3600.0,
+              effect='command_timeout'),
     ParamSpec('record', False, 'record ~/state, ~/beat, ~/events, ~/info to an MCAP bag '
-              '(true at start-up: record from the first sample)'),
+              '(true at start-up: record from the first sample)', effect='recording'),
     ParamSpec('recording_dir', './recordings', 'directory for bags started by record or '
               '~/start_recording'),
     ParamSpec('max_bag_duration_s', 0.0, 'split the recording into a new file every this many '
@@ -104,7 +126,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('flush_interval_s', 1.0, 'write and fsync the recording at least this often (wall '
               'time): a killed node loses at most about this much; read at the start of a recording',
               's', 0.01, 60.0),
-    ParamSpec('console', False, 'print a one-line summary per beat on stdout'),
+    ParamSpec('console', False, 'print a one-line summary per beat on stdout', effect='console'),
     ParamSpec('rtol', DEFAULT_RTOL, 'relative tolerance of the adaptive integrator (the model '
               'default is tuned for real time; `af-hemo study` uses 3e-4)', '', *RTOL_RANGE,
               read_only=True),
@@ -112,6 +134,16 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'set)', read_only=True),
 )
 SPECS = {s.name: s for s in PARAMETERS}
+EFFECTS = frozenset(s.effect for s in PARAMETERS)
+
+
+def check_together(values: dict) -> str | None:
+    """Why a complete set of values is unacceptable as a whole (None if fine)."""
+    try:
+        check_rates(values['state_rate_hz'], values['sample_rate_hz'])
+    except ValueError as exc:
+        return str(exc)
+    return None
 
 
 def integers_to_doubles(parameters: list[Parameter]) -> list[Parameter]:

@@ -27,14 +27,12 @@ import time
 from af_hemo_ros import __version__
 from af_hemo_ros.recording.bag import (DEFAULT_FLUSH_INTERVAL_S, DEFAULT_MIN_SPLIT_WALL_SECONDS,
                                        BagRecorder)
+from af_hemo_ros.timebase import NS_PER_S, join_ns
 
 # topic suffix -> message type name (af_hemo_msgs)
 TOPICS = {'state': 'HemodynamicState', 'beat': 'BeatMetrics', 'events': 'PatientEvent', 'info': 'PatientInfo'}
 WAVEFORM_TOPIC = ('waveforms', 'WaveformChunk')
 NO_DATA_HINT_S = 5.0
-# deep subscriber queues absorb the bursts of a faster-than-real-time node (one 100 Hz tick
-# carries real_time_factor state messages)
-SUBSCRIPTION_DEPTH = 1000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,8 +67,8 @@ def stamp_from_cdr_header(data: bytes) -> int | None:
     if len(data) < 12 or data[0] != 0:
         return None
     sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
-    stamp = sec * 1_000_000_000 + nanosec
-    return stamp if stamp >= 0 and nanosec < 1_000_000_000 else None
+    stamp = join_ns(sec, nanosec)
+    return stamp if stamp >= 0 and nanosec < NS_PER_S else None
 
 
 def node_topics(node_name: str, waveforms: bool) -> dict[str, str]:
@@ -88,19 +86,16 @@ class PatientTopicRecorder:
     def __init__(self, node, recorder: BagRecorder, topics: dict[str, str]):
         import importlib
 
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from af_hemo_ros.ros.qos import LATCHED_QOS, SUBSCRIBER_QOS
         self.node = node
         self.recorder = recorder
         self.counts = {topic: 0 for topic in topics}
         self._registered: set[str] = set()
         self._subscriptions = []
         msgs = importlib.import_module('af_hemo_msgs.msg')
-        data_qos = QoSProfile(depth=SUBSCRIPTION_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        info_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         for topic, type_name in topics.items():
             msg_type = getattr(msgs, type_name.rsplit('/', 1)[1])
-            qos = info_qos if topic.endswith('/info') else data_qos
+            qos = LATCHED_QOS if topic.endswith('/info') else SUBSCRIBER_QOS
             self._subscriptions.append(node.create_subscription(
                 msg_type, topic, self._callback(topic, msg_type, qos), qos, raw=True))
 
