@@ -1,9 +1,13 @@
 """ROS-free Korakianitis & Shi heart/circulation model (see docs/model.md)."""
-from .circulation import N_STATE, SIGNAL_NAMES, SIGNAL_UNITS, STATE_NAMES, initial_state, total_volume
-from .exercise import exercise_heart_rate, parameters_at_met
-from .metrics import METRIC_NAMES, METRIC_UNITS, RESULT_KEYS, RESULT_UNITS, BeatMetrics, summarize
-from .parameters import Parameters, default_parameters, load_parameters, save_parameters
-from .simulator import BeatResult, NumericalInstabilityError, Simulator, run_to_steady_state
+from .jit_cache import ensure_fresh_cache
+
+ensure_fresh_cache()      # before any compiled kernel is loaded from numba's on-disk cache
+
+from .circulation import N_STATE, SIGNAL_NAMES, SIGNAL_UNITS, STATE_NAMES, initial_state, total_volume  # noqa: E402
+from .exercise import exercise_heart_rate, parameters_at_met  # noqa: E402
+from .metrics import METRIC_NAMES, METRIC_UNITS, RESULT_KEYS, RESULT_UNITS, BeatMetrics, summarize  # noqa: E402
+from .parameters import Parameters, default_parameters, load_parameters, save_parameters  # noqa: E402
+from .simulator import BeatResult, NumericalInstabilityError, Simulator, run_to_steady_state  # noqa: E402
 
 __all__ = [
     'Parameters', 'default_parameters', 'load_parameters', 'save_parameters', 'parameters_at_met',
