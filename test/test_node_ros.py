@@ -360,7 +360,9 @@ def test_one_parameter_call_restarts_the_rr_sequence_with_the_met_change(ros, pa
     """met + resting HR + seed + rr_block_beats in one call: from one beat on, the study's RR
     series of that run, beat for beat; setting the same seed again restarts it again."""
     from af_hemo_ros.analysis.runner import RunSpec, rr_series_for
-    node, name = patient(real_time_factor=100.0, seed=2)
+    # 20x, not 100x: on a loaded machine a 100x patient keeps its timer always ready and the
+    # probe's subscriptions fall hundreds of beats behind (seen at load average 11)
+    node, name = patient(real_time_factor=20.0, seed=2)
     beats = ros.subscribe(BeatMetrics, f'{name}/beat')
     events = ros.subscribe(PatientEvent, f'{name}/events')
     wait_beats(ros, beats, 2)
