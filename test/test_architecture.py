@@ -21,7 +21,7 @@ import pytest
 PACKAGE_DIR = Path(__file__).resolve().parent.parent / 'af_hemo_ros'
 PACKAGE = 'af_hemo_ros'
 FOUNDATION = ('', 'errors', 'timebase')            # '' = af_hemo_ros/__init__.py
-LAYERS = ('model', 'patient', 'recording', 'analysis', 'ros', 'controllers', 'cli')
+LAYERS = ('model', 'patient', 'recording', 'analysis', 'ros', 'controllers', 'tools', 'cli')
 ROS_FREE = ('model', 'patient', 'analysis')
 ROS_PACKAGES = frozenset({
     'rclpy', 'rcl_interfaces', 'rcl', 'rmw', 'af_hemo_msgs', 'std_msgs', 'std_srvs',

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from af_hemo_ros.recording.reader import RecordingReader, RecoveryWarning
+from af_hemo_ros.timebase import NS_PER_S
 
 BEAT_TYPE = 'af_hemo_msgs/msg/BeatMetrics'
 EVENT_TYPE = 'af_hemo_msgs/msg/PatientEvent'
@@ -153,8 +154,8 @@ def stream_times_s(table: BeatTable) -> np.ndarray:
     first: dict[str, int] = {}
     for i, s in enumerate(table.stream):
         if s not in first:
-            first[s] = int(t[i]) - int(round(float(table.columns['rr_s'][i]) * 1e9))
-        out[i] = (int(t[i]) - first[s]) / 1e9
+            first[s] = int(t[i]) - int(round(float(table.columns['rr_s'][i]) * NS_PER_S))
+        out[i] = (int(t[i]) - first[s]) / NS_PER_S
     return out
 
 
@@ -162,7 +163,7 @@ def stream_origins_ns(table: BeatTable) -> dict[str, int]:
     """Stream -> log time [ns] of the time axis origin (start of its first beat)."""
     origins: dict[str, int] = {}
     for i, s in enumerate(table.stream):
-        origins.setdefault(s, int(table.t_ns[i]) - int(round(float(table.columns['rr_s'][i]) * 1e9)))
+        origins.setdefault(s, int(table.t_ns[i]) - int(round(float(table.columns['rr_s'][i]) * NS_PER_S)))
     return origins
 
 
@@ -426,7 +427,7 @@ def session_timelines(result: dict, session: Session) -> list:
                 steady.append((t0, d['t_end_s'], f'{d["met"][0]:g} MET'))
         ramps = [(d['t_start_s'], d['t_end_s'], 'ramp') for d, _ in segs if d['kind'] == 'ramp']
         recording = table.recording[rows[0]]
-        events = [((t - origin) / 1e9, kind, message) for t, kind, message in table.events.get(recording, [])]
+        events = [((t - origin) / NS_PER_S, kind, message) for t, kind, message in table.events.get(recording, [])]
         label = stream.rsplit(':', 1)[-1]
         out.append(Timeline.from_columns(label, session.t_s, table.columns, rows, steady=steady,
                                          ramps=ramps, events=events))

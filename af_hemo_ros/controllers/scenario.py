@@ -27,6 +27,7 @@ from af_hemo_ros.controllers import scorecard
 # The patient's own limits (ROS-free modules), checked here before anything starts.
 from af_hemo_ros.patient.pacing import RTF_RANGE
 from af_hemo_ros.model.exercise import MET_RANGE
+from af_hemo_ros.timebase import NS_PER_S
 
 # Built-in controllers: scenario 'type' -> "module:Class".
 CONTROLLERS = {
@@ -362,7 +363,7 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
             return beats.columns['t_start_s'][-1] + beats.columns['rr_s'][-1] if len(beats) else 0.0
 
         loop = _Lockstep(context, patient, executor,
-                         lambda: patient.sim_time_ns() / 1e9 - seen_until_s())
+                         lambda: patient.sim_time_ns() / NS_PER_S - seen_until_s())
 
         def call(client, request, what: str, timeout_s: float = 5.0):
             if not client.wait_for_service(timeout_sec=timeout_s):

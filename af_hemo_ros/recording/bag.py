@@ -43,7 +43,7 @@ from af_hemo_ros import __version__
 from af_hemo_ros.recording.qos_yaml import offered_qos_profiles_string, qos_to_dict
 from af_hemo_ros.recording.schema import message_definition, type_hash, type_name_of
 from af_hemo_ros.recording.yaml_emit import emit_block
-from af_hemo_ros.timebase import join_ns
+from af_hemo_ros.timebase import NS_PER_S, join_ns
 
 METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
@@ -182,7 +182,7 @@ class BagRecorder:
         self._provenance = self._checked_provenance(provenance or {})
         self._provenance.setdefault('af_hemo_ros_version', __version__)
         self.name, self.path = resolve_bag_dir(recording_dir, name)
-        self._split_ns = int(round(split_seconds * 1e9)) if split_seconds else None
+        self._split_ns = int(round(split_seconds * NS_PER_S)) if split_seconds else None
         self._split_bytes = int(split_bytes) if split_bytes else None
         self._flush_interval = float(flush_interval_s)
         self._clock = clock

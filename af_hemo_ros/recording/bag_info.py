@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 from af_hemo_ros.recording.ordered import OrderedRecording
+from af_hemo_ros.timebase import NS_PER_S
 
 
 @dataclass
@@ -94,7 +95,7 @@ def _size(n: int) -> str:
 
 
 def _time(ns: int) -> str:
-    sec, rest = divmod(ns, 1_000_000_000)
+    sec, rest = divmod(ns, NS_PER_S)
     ms = f'{rest // 1_000_000:03d}'
     return time.strftime('%b %e %Y %H:%M:%S', time.localtime(sec)) + f'.{ms} ({sec}.{ms})'
 
@@ -108,7 +109,7 @@ def format_summary(s: BagSummary) -> str:
               'Storage id:        mcap']
     if s.ros_distro:
         lines.append(f'ROS Distro:        {s.ros_distro}')
-    lines.append(f'Duration:          {s.duration_ns / 1e9:.3f}s')
+    lines.append(f'Duration:          {s.duration_ns / NS_PER_S:.3f}s')
     if s.start_ns is not None:
         lines += [f'Start:             {_time(s.start_ns)}', f'End:               {_time(s.end_ns)}']
     lines.append(f'Messages:          {s.message_count}')

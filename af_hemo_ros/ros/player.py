@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from af_hemo_ros.recording.ordered import OrderedRecording
 from af_hemo_ros.ros.conversion import time_msg
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_DEPTH
+from af_hemo_ros.timebase import NS_PER_S
 
 CLOCK_TOPIC = '/clock'
 DEFAULT_CLOCK_HZ = 100.0
@@ -96,10 +97,10 @@ class BagPlayer:
                 message_class(info.type_name), name, recorded_qos(info.offered_qos_profiles))
         self.clock_publisher = node.create_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
         self._span = self._time_span()
-        self.start_ns = self._span[0] + int(round(start_offset_s * 1e9))
+        self.start_ns = self._span[0] + int(round(start_offset_s * NS_PER_S))
         if self.start_ns > self._span[1]:
             raise ValueError(f'--start {start_offset_s:g} s is past the end of the recording '
-                             f'({(self._span[1] - self._span[0]) / 1e9:.3f} s long)')
+                             f'({(self._span[1] - self._span[0]) / NS_PER_S:.3f} s long)')
 
     def _time_span(self) -> tuple[int, int]:
         starts, ends = [], []
@@ -120,7 +121,7 @@ class BagPlayer:
     @property
     def length_s(self) -> float:
         """Bag seconds from the start point to the last message."""
-        return (self._span[1] - self.start_ns) / 1e9
+        return (self._span[1] - self.start_ns) / NS_PER_S
 
     def subscribers_matched(self) -> bool:
         """True once every played topic and /clock has at least one subscriber."""
@@ -139,9 +140,9 @@ class BagPlayer:
             wall0 = time.monotonic()
             self._publish_clock(self.start_ns, stats)
             next_clock = wall0 + (self.clock_period_s or 0.0)
-            bag_at = lambda wall: self.start_ns + int((wall - wall0) * self.rate * 1e9)  # noqa: E731
+            bag_at = lambda wall: self.start_ns + int((wall - wall0) * self.rate * NS_PER_S)  # noqa: E731
             for m in self.recording.messages(topics=self.topics, start_ns=self.start_ns):
-                due = wall0 + (m.log_time_ns - self.start_ns) / 1e9 / self.rate
+                due = wall0 + (m.log_time_ns - self.start_ns) / NS_PER_S / self.rate
                 while True:
                     if stop():
                         return stats
