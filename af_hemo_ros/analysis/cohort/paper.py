@@ -14,9 +14,9 @@ import math
 from af_hemo_ros.analysis.cohort.patients import Cohort, Patient
 from af_hemo_ros.analysis.runner import RunSpec, run_one
 from af_hemo_ros.analysis.engine import report_progress
-from af_hemo_ros.analysis.variables import (EXERCISE_GRADES, EXERCISE_HR_INCREMENT_BPM, MET_LEVELS,
-                                            RESULT_KEYS)
+from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
 from af_hemo_ros.analysis import vci as vci_mod
+from af_hemo_ros.model.exercise import exercise_heart_rate
 
 SERIES = ('SHR', 'HHR')
 
@@ -35,7 +35,7 @@ def paper_tasks(cohort: Cohort, beats: int, warmup: int, rtol: float | None) -> 
             rest = p.resting_hr_bpm + (-gap if series == 'SHR' else gap)
             for met in MET_LEVELS:
                 spec = RunSpec(name=run_name(p.id, series, met), rhythm='af', met=float(met),
-                               hr_bpm=rest + EXERCISE_HR_INCREMENT_BPM[met], beats=beats, warmup=warmup,
+                               hr_bpm=exercise_heart_rate(rest, float(met)), beats=beats, warmup=warmup,
                                seed=p.rr_seed, rtol=rtol, af_cv=p.af_cv)
                 spec.check()
                 tasks.append({'key': spec.name, 'patient': p.id, 'series': series, 'met': met,
