@@ -156,11 +156,17 @@ def test_set_exercise_raises_heart_rate_and_output(ros, patient):
 def test_set_heart_rate_ramps_linearly(ros, patient):
     node, name = patient(rhythm='paced', real_time_factor=40.0)
     beats = ros.subscribe(BeatMetrics, f'{name}/beat')
+    events = ros.subscribe(PatientEvent, f'{name}/events')
     wait_beats(ros, beats, 2)
     response = ros.call(SetHeartRate, f'{name}/set_heart_rate',
                         SetHeartRate.Request(heart_rate_bpm=100.0, ramp_s=10.0, hold=False))
     assert response.success and response.mean_heart_rate_bpm == pytest.approx(100.0)
-    t0 = node.sim_time_ns() / NS
+    # The ramp starts at the simulation time the node accepted the call, which its event is
+    # stamped with; reading the node's clock after the reply would be late by however long
+    # the reply took to arrive (the patient runs at 40x).
+    assert ros.spin_until(lambda: any(e.kind == 'heart_rate' for e in events), 5)
+    accepted = next(e for e in events if e.kind == 'heart_rate')
+    t0 = (stamp_ns(accepted) - node.epoch_ns) / NS
     ramp = wait_beats(ros, beats, 22)
     targets = [b.mean_heart_rate_bpm for b in ramp]
     assert np.all(np.diff(targets) >= 0) and targets[-1] == pytest.approx(100.0)

@@ -28,6 +28,8 @@ from af_hemo_ros.controllers import scorecard
 from af_hemo_ros.patient.pacing import RTF_RANGE
 from af_hemo_ros.model.exercise import MET_RANGE
 from af_hemo_ros.timebase import NS_PER_S
+from af_hemo_ros.recording.bag import MAX_BAG_NAME_BYTES
+from af_hemo_ros.errors import short_repr
 
 # Built-in controllers: scenario 'type' -> "module:Class".
 CONTROLLERS = {
@@ -50,6 +52,8 @@ HANDSHAKE_TIMEOUT_S = 10.0       # wall time for the controller's first command,
 RUNNER_OWNED_PATIENT_PARAMETERS = {'seed', 'real_time_factor', 'recording_dir', 'record',
                                    'publish_clock', 'use_sim_time'}
 
+# The output folder is <name>_<UTC stamp> and the bags <name>_<label>[_N]: leave room for both.
+MAX_NAME_BYTES = MAX_BAG_NAME_BYTES - len('_uncontrolled_999')
 TOP_KEYS = {'name', 'description', 'seed', 'real_time_factor', 'patient', 'controller',
             'protocol', 'score'}
 STEP_KEYS = {'met', 'duration_s', 'ramp_s'}
@@ -164,7 +168,10 @@ def parse_scenario(data, name_default: str = 'scenario', source: Path | None = N
 
     name = data.get('name', name_default)
     if not isinstance(name, str) or not name or '/' in name or name.startswith('.'):
-        raise ValueError(f'name must be a plain file-name-like string, got {name!r}')
+        raise ValueError(f'name must be a plain file-name-like string, got {short_repr(name)}')
+    if len(os.fsencode(name)) > MAX_NAME_BYTES:
+        raise ValueError(f'name too long: {len(os.fsencode(name))} bytes, at most {MAX_NAME_BYTES} '
+                         '(it names the output folder and the bags, file names are limited to 255 bytes)')
     return Scenario(name=name, description=str(data.get('description', '')), seed=seed,
                     real_time_factor=rtf, patient=dict(patient), controller_type=ctype,
                     controller_parameters=dict(cparams), protocol=protocol,
@@ -176,7 +183,9 @@ def load_scenario(path: str | Path) -> Scenario:
     if not path.is_file():
         raise FileNotFoundError(f'scenario file not found: {path}')
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_bytes().decode('utf-8'))
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'{path}: not UTF-8 text (byte {exc.start}: {exc.reason})') from None
     except yaml.YAMLError as exc:
         raise ValueError(f'{path}: not valid YAML: {exc}'.replace('\n', ' ')) from None
     try:
@@ -194,9 +203,18 @@ def controller_class(ctype: str):
     except ImportError as exc:
         raise ValueError(f'controller {ctype!r}: cannot import {module_name}: {exc}') from None
     try:
-        return getattr(module, class_name)
+        cls = getattr(module, class_name)
     except AttributeError:
         raise ValueError(f'controller {ctype!r}: {module_name} has no {class_name}') from None
+    from rclpy.node import Node
+    from af_hemo_ros.controllers.base import RateController
+    if not (isinstance(cls, type) and issubclass(cls, Node)):
+        raise ValueError(f'controller {ctype!r}: {target} is not a ROS node class (subclass '
+                         'af_hemo_ros.controllers.base.RateController, docs/controllers.md)')
+    if issubclass(cls, RateController) and cls.compute_rate_bpm is RateController.compute_rate_bpm:
+        raise ValueError(f'controller {ctype!r}: {class_name} does not implement compute_rate_bpm '
+                         '(RateController is the base class: subclass it)')
+    return cls
 
 
 # ---- one run ---------------------------------------------------------------------------------

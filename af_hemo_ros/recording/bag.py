@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import threading
 import time
 
@@ -55,6 +56,11 @@ DEFAULT_MIN_SPLIT_WALL_SECONDS = 1.0
 DEFAULT_FLUSH_INTERVAL_S = 1.0   # a SIGKILL loses at most about this much wall time
 _COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD}
 _BAD_NAME_CHARS = re.compile(r'[\x00-\x1f/\\]')
+# File names are limited to 255 bytes (NAME_MAX of ext4, xfs, btrfs, tmpfs); the longest file
+# of a bag is ``<name>_<split index>.mcap``: keep room for a six-digit split index.
+NAME_MAX_BYTES = 255
+LONGEST_FILE_SUFFIX = '_999999.mcap'
+MAX_BAG_NAME_BYTES = NAME_MAX_BYTES - len(LONGEST_FILE_SUFFIX)
 
 
 class RecordingExistsError(FileExistsError, ValueError):
@@ -80,6 +86,11 @@ def validate_bag_name(name: str) -> str:
             or stripped in ('', '.') or (os.altsep and os.altsep in stripped)):
         raise ValueError(f'invalid recording name {name!r}: it must be a single path component '
                          "(no '/', no '..', not absolute, not empty)")
+    size = len(os.fsencode(stripped))
+    if size > MAX_BAG_NAME_BYTES:
+        raise ValueError(f'recording name too long: {size} bytes, at most {MAX_BAG_NAME_BYTES} '
+                         f'(file names are limited to {NAME_MAX_BYTES} bytes, and the bag\'s files '
+                         f'add up to {len(LONGEST_FILE_SUFFIX)} for "{LONGEST_FILE_SUFFIX}")')
     return stripped
 
 
@@ -197,12 +208,20 @@ class BagRecorder:
         self._closed = False
         self._writer = None
         self._stream = None
+        self.error = ''          # why the recording stopped by itself (e.g. disk full), if it did
         os.makedirs(os.path.dirname(self.path), exist_ok=True)
         try:
             os.mkdir(self.path)  # atomic: a concurrent recorder with the same name loses here
         except FileExistsError as exc:
             raise RecordingExistsError(f'recording {self.path} already exists (refusing to overwrite)') from exc
-        self._open_file()
+        try:
+            self._open_file()
+        except BaseException:
+            # A failed start leaves nothing behind: the name stays free for the next attempt.
+            self._closed = True
+            self._discard_stream()
+            shutil.rmtree(self.path, ignore_errors=True)
+            raise
 
     # ------------------------------------------------------------------ public API
     @property
@@ -259,11 +278,15 @@ class BagRecorder:
             stamp_ns = int(stamp_ns)
             if stamp_ns < 0:
                 raise ValueError(f'stamp_ns must be >= 0, got {stamp_ns}')
-            if self._split_due(stamp_ns):
-                self._finish_file()
-                self._open_file()
-            self._writer.add_message(self._channel_ids[topic_name], log_time=stamp_ns, data=data,
-                                     publish_time=stamp_ns, sequence=0)
+            try:
+                if self._split_due(stamp_ns):
+                    self._finish_file()
+                    self._open_file()
+                self._writer.add_message(self._channel_ids[topic_name], log_time=stamp_ns, data=data,
+                                         publish_time=stamp_ns, sequence=0)
+            except OSError as exc:
+                self._fail(exc)
+                raise
             self._current.add(stamp_ns, len(data))
             topic.count += 1
             self._flush_if_due_locked()
@@ -306,7 +329,11 @@ class BagRecorder:
                 return
             self._closed = True
             if self._writer is not None:
-                self._finish_file()
+                try:
+                    self._finish_file()
+                except OSError as exc:
+                    self._fail(exc)
+                    raise
 
     def __enter__(self):
         return self
@@ -334,7 +361,24 @@ class BagRecorder:
 
     def _check_open(self):
         if self._closed:
-            raise ValueError(f'recording {self.path} is closed')
+            raise ValueError(f'recording {self.path} is closed'
+                             + (f' (it stopped: {self.error})' if self.error else ''))
+
+    def _fail(self, exc: OSError) -> None:
+        """Storage failed (disk full, I/O error): the recording ends here. Finished files and
+        metadata.yaml stay as they are; the unfinished file keeps what reached the disk (the
+        reader recovers its complete chunks). The file is closed so nothing holds the disk."""
+        self.error = str(exc)
+        self._closed = True
+        self._discard_stream()
+
+    def _discard_stream(self) -> None:
+        stream, self._stream, self._writer = self._stream, None, None
+        if stream is not None:
+            try:
+                stream.close()
+            except OSError:
+                pass        # the buffered rest cannot be written either; the fd is closed anyway
 
     def _split_due(self, stamp_ns: int) -> bool:
         current = self._current

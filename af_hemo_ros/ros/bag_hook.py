@@ -5,6 +5,10 @@ While active, every message the node publishes on the recorded topics is also wr
 its fully qualified topic name; so is every ``~/heart_rate_command`` received, at the simulation
 time it arrived. No DDS round trip: nothing is lost, even far faster than real
 time. ``start``/``stop`` return ``(success, message, bag path)`` and never raise for user errors.
+
+A write that fails (disk full, I/O error) ends the recording at once; the hook keeps the cause
+until the node collects it with :meth:`take_failure` (from its timer, outside any parameter
+callback) and reports it: ``record`` back to false, a ``recording`` event, an error log line.
 """
 from __future__ import annotations
 
@@ -21,6 +25,7 @@ class RecordingHook:
         self._node = node
         self._recorder = None
         self._names: dict[str, str] = {}
+        self._failure: str | None = None
 
     @property
     def active(self) -> bool:
@@ -73,12 +78,18 @@ class RecordingHook:
             self._fail(exc)
 
     def _fail(self, exc) -> None:
-        self._node.get_logger().error(f'recording stopped: cannot write to {self.path}: {exc}')
         recorder, self._recorder = self._recorder, None
         try:
             recorder.close()
         except (OSError, ValueError):
             pass
+        self._failure = (f'recording stopped: cannot write to {recorder.path}: {exc} '
+                         f'({recorder.message_count} messages written before)')
+
+    def take_failure(self) -> str | None:
+        """Why the last recording stopped by itself (once; None if it did not)."""
+        failure, self._failure = self._failure, None
+        return failure
 
     def stop(self) -> tuple[bool, str, str]:
         if self._recorder is None:

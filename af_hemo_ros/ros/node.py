@@ -14,12 +14,14 @@ from __future__ import annotations
 import argparse
 import functools
 import math
+import os
 import sys
 import time
 
 import rclpy
 import yaml
 from rcl_interfaces.msg import SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -91,7 +93,7 @@ class VirtualPatientNode(Node):
         self._effects = self._effect_handlers()
 
         v = self._values
-        self._base = (load_parameters(v['parameters_file']) if v['parameters_file']
+        self._base = (_load_parameters_file(v['parameters_file']) if v['parameters_file']
                       else default_parameters())
         self._parameters_yaml = yaml.safe_dump(self._base.to_dict(), sort_keys=False)
         self._start_targets = (v['met'], v['resting_heart_rate_bpm'])
@@ -135,8 +137,8 @@ class VirtualPatientNode(Node):
         self._publish_info()
         if v['record']:
             ok, message, _ = self._start_recording('')
-            if not ok:
-                self.get_logger().error(message)
+            if not ok:      # `record` must not claim a recording that is not happening
+                raise ValueError(message)
         if self._console is not None:
             self._console.banner(banner_text(self.get_fully_qualified_name(), self._values,
                                              self._console.addresses, header=self._console.show_beats))
@@ -185,6 +187,9 @@ class VirtualPatientNode(Node):
         for incident in result.incidents:
             self._report_incident(incident)
         self._recording.tick()
+        failure = self._recording.take_failure()
+        if failure:
+            self._report_recording_failure(failure)
         t_now_s = result.reached_ns / NS_PER_S
         if self._setpoints.expire_command(t_now_s):
             self._event('heart_rate_command', '~/heart_rate_command', new_value='timeout',
@@ -212,6 +217,13 @@ class VirtualPatientNode(Node):
         self._recording.write('~/beat', msg)
         if self._console is not None:
             self._console.beat(msg, item.beat.t_end_s)
+
+    def _report_recording_failure(self, message: str) -> None:
+        """The recording stopped by itself (disk full...): say so everywhere it shows."""
+        self.get_logger().error(message)
+        self._event('recording', 'record', old_value='true', new_value='false', message=message)
+        if self._values['record'] and not self._recording.active:
+            self._mirror_parameters(record=False)
 
     def _report_incident(self, incident) -> None:
         if incident.kind == 'warning':
@@ -279,7 +291,16 @@ class VirtualPatientNode(Node):
                 return SetParametersResult(successful=False, reason=reason)
             proposed[p.name] = p.value
         reason = check_together(proposed)
-        return SetParametersResult(successful=reason is None, reason=reason or '')
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        if proposed['record'] and not self._recording.active:
+            # Start here, not after the change: a start that fails refuses the change, so
+            # `record` never reads true while nothing is recorded. (A service-made start is
+            # already active when it is mirrored into the parameter.)
+            ok, message, _ = self._start_recording('', proposed['recording_dir'], sync=False)
+            if not ok:
+                return SetParametersResult(successful=False, reason=message)
+        return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         """Post-set callback: put every accepted change into effect through its table effect.
@@ -370,9 +391,10 @@ class VirtualPatientNode(Node):
                     f'heart_rate_command_timeout_s {old:g} -> {new:g}')
 
     def _on_record_parameter(self, name, old, new) -> None:
-        ok, message, _ = self._start_recording('') if new else self._stop_recording()
-        if not ok:
-            self.get_logger().error(message)
+        if not new and self._recording.active:      # (a start happens on validation)
+            ok, message, _ = self._stop_recording()
+            if not ok:
+                self.get_logger().error(message)
 
     def _on_console_parameter(self, name, old, new) -> None:
         self._console = ConsoleSummary() if new else None
@@ -452,22 +474,25 @@ class VirtualPatientNode(Node):
     # ------------------------------------------------------------------------------------------
     # recording
     # ------------------------------------------------------------------------------------------
-    def _start_recording(self, name: str):
+    def _start_recording(self, name: str, recording_dir: str | None = None, sync: bool = True):
+        """Start a bag; ``sync``: mirror it into the ``record`` parameter (not when called
+        while that parameter is being set)."""
         v = self._values
+        directory = v['recording_dir'] if recording_dir is None else recording_dir
         ok, message, path = self._recording.start(
-            v['recording_dir'], name, self._provenance(), RECORDED_TOPICS,
+            directory, name, self._provenance(), RECORDED_TOPICS,
             split_seconds=v['max_bag_duration_s'], split_bytes=int(v['max_bag_size_mb'] * 1024 * 1024),
             flush_interval_s=v['flush_interval_s'])
         if ok:
             self._event('recording', '~/start_recording', new_value=path, message=message)
             self._recording.write('~/info', self._info)
-            if not self._values['record']:
+            if sync and not self._values['record']:
                 self._mirror_parameters(record=True)
         return ok, message, path
 
     def _stop_recording(self):
         ok, message, path = self._recording.stop()
-        if ok:
+        if path:        # a recording ended (also when finishing its last file failed)
             self._event('recording', '~/stop_recording', old_value=path, message=message)
             if self._values['record']:
                 self._mirror_parameters(record=False)
@@ -501,9 +526,23 @@ class VirtualPatientNode(Node):
             (self.get_logger().info if ok else self.get_logger().error)(message)
 
 
+def _load_parameters_file(path: str):
+    """The model parameters of ``parameters_file``; ValueError (one line) if unusable."""
+    try:
+        return load_parameters(path)
+    except (OSError, yaml.YAMLError, ValueError, TypeError, AttributeError) as exc:
+        reason = ' '.join(str(exc).split()) or type(exc).__name__
+        raise ValueError(f'parameters_file {path}: {reason}') from None
+
+
 # ----------------------------------------------------------------------------------------------
 # entry points
 # ----------------------------------------------------------------------------------------------
+def _check_params_files(ros_argv: list[str]) -> None:
+    """``--params-file PATH`` must name a readable file (rclpy would say so in a traceback)."""
+    for flag, path in zip(ros_argv, ros_argv[1:]):
+        if flag == '--params-file' and not os.path.isfile(path):
+            raise ValueError(f'--params-file {path}: no such file')
 def _add_patient_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--met', type=float, help='exercise level at start [MET, 1..8] (default 1)')
     parser.add_argument('--hr', type=float, dest='resting_heart_rate_bpm',
@@ -543,9 +582,13 @@ def _compile_notice(console: ConsoleSummary | None) -> None:
 
 def _spin(ros_argv: list[str], overrides: list[Parameter], console: ConsoleSummary | None = None) -> int:
     """Init ROS, run the node until Ctrl-C / SIGTERM / shutdown, clean up. Returns exit status."""
+    _check_params_files(ros_argv)
     with SignalStop() as stop:
         context = rclpy.context.Context()
-        rclpy.init(args=ros_argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=ros_argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        except RCLError as exc:     # e.g. a params file rcl cannot parse
+            raise ValueError(f'invalid ROS arguments: {str(exc).splitlines()[0]}') from None
         node = None
         executor = SingleThreadedExecutor(context=context)
         try:
@@ -584,8 +627,12 @@ def main(argv: list[str] | None = None) -> int:
         prog='virtual_patient', description='The virtual AF patient as a ROS 2 node (see docs/node.md).')
     _add_patient_arguments(parser)
     parser.add_argument('--console', action='store_true', help='print a summary line per beat')
-    args = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     try:
+        _check_params_files(argv)
+        try:
+            args = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+        except RCLError as exc:
+            raise ValueError(f'invalid ROS arguments: {str(exc).splitlines()[0]}') from None
         return _spin(argv, _overrides(args, console=args.console))
     except ValueError as exc:
         print(f'virtual_patient: error: {exc}', file=sys.stderr)

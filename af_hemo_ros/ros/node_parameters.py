@@ -25,6 +25,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.parameter import Parameter
 
+from af_hemo_ros.errors import short_repr
 from af_hemo_ros.model.exercise import MET_RANGE
 from af_hemo_ros.model.simulator import DEFAULT_RTOL, RTOL_RANGE
 from af_hemo_ros.patient.rhythm import DEFAULT_BLOCK_BEATS, RHYTHM_KINDS
@@ -72,14 +73,14 @@ class ParamSpec:
         """Why ``value`` is unacceptable (None if it is fine). Ranges are also enforced by rclpy."""
         if self.type == ParameterType.PARAMETER_DOUBLE:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                return f'{self.name} must be a number, got {value!r}'
+                return f'{self.name} must be a number, got {short_repr(value)}'
             if not math.isfinite(value):
-                return f'{self.name} must be finite, got {value!r}'
+                return f'{self.name} must be finite, got {short_repr(value)}'
         if self.low is not None and not (self.low <= value <= self.high):
             unit = f' {self.unit}' if self.unit else ''
-            return f'{self.name} must be in [{self.low:g}, {self.high:g}]{unit}, got {value!r}'
+            return f'{self.name} must be in [{self.low:g}, {self.high:g}]{unit}, got {short_repr(value)}'
         if self.choices and value not in self.choices:
-            return f'{self.name} must be one of {", ".join(self.choices)}, got {value!r}'
+            return f'{self.name} must be one of {", ".join(self.choices)}, got {short_repr(value)}'
         return None
 
 
