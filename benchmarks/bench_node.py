@@ -25,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-# Isolated DDS domain for the benchmark (before rclpy is imported).
-os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 80))
+from af_hemo_ros.ros.domain_id import domain_id_for  # noqa: E402  (imports no rclpy)
+
+# Isolated DDS domain for the benchmark (before rclpy is imported), within 0..101.
+os.environ.setdefault('ROS_DOMAIN_ID', str(domain_id_for(os.getpid())))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import rclpy  # noqa: E402

@@ -44,6 +44,7 @@ from std_srvs.srv import Trigger
 
 from af_hemo_ros.analysis.analyze import analyse, read_beats
 from af_hemo_ros.ros.node import VirtualPatientNode
+from af_hemo_ros.ros.spin import SignalStop
 from af_hemo_ros.analysis.protocol import DEFAULT_SEED, protocol_specs
 from af_hemo_ros.analysis.results_io import write_json
 from af_hemo_ros.analysis.runner import (DEFAULT_WARMUP_BEATS, STUDY_RTOL, check_beats, check_jobs, check_rtol,
@@ -55,13 +56,20 @@ SERIES_HR = (('SHR', 70.0), ('HHR', 100.0))    # resting heart rates of the pape
 DEFAULT_BEATS = 1000
 
 
-def call(executor, client, request, timeout_s=10.0):
+def spin_once(executor, stop: SignalStop | None) -> None:
+    """One executor step; Ctrl-C (seen as a flag, never raised inside rclpy) ends the run."""
+    if stop is not None and stop.requested:
+        raise KeyboardInterrupt
+    executor.spin_once(timeout_sec=0.01)
+
+
+def call(executor, client, request, timeout_s=10.0, stop=None):
     if not client.wait_for_service(timeout_sec=timeout_s):
         raise RuntimeError(f'service {client.srv_name} not available')
     future = client.call_async(request)
     deadline = time.monotonic() + timeout_s
     while not future.done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
+        spin_once(executor, stop)
     if not future.done():
         raise RuntimeError(f'service {client.srv_name} did not answer')
     return future.result()
@@ -73,10 +81,12 @@ def protocol_levels():
 
 
 def record_protocol(bag_dir: Path, beats: int, warmup: int, seed: int, rtol: float, rtf: float,
-                    quiet: bool = False) -> tuple[str, list[int]]:
+                    quiet: bool = False, stop: SignalStop | None = None) -> tuple[str, list[int]]:
     """Drive the node through the protocol while it records.
 
-    Returns the bag directory and the beat_index of the first beat of every level."""
+    Returns the bag directory and the beat_index of the first beat of every level. With
+    ``stop`` (an installed SignalStop), Ctrl-C raises KeyboardInterrupt between executor steps,
+    after which the recording is finished (the node is closed) on the way out."""
     run_beats = warmup + beats
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -90,7 +100,7 @@ def record_protocol(bag_dir: Path, beats: int, warmup: int, seed: int, rtol: flo
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     executor.add_node(driver)
-    stop = driver.create_client(Trigger, f'{node.get_fully_qualified_name()}/stop_recording')
+    stop_client = driver.create_client(Trigger, f'{node.get_fully_qualified_name()}/stop_recording')
     starts = []
     try:
         bag = node.recording_path
@@ -111,13 +121,13 @@ def record_protocol(bag_dir: Path, beats: int, warmup: int, seed: int, rtol: flo
             node.stream.hold_before_beat(end)
             try:
                 while node.stream.beats_completed < end:
-                    executor.spin_once(timeout_sec=0.01)
+                    spin_once(executor, stop)
             finally:
                 node.stream.hold_before_beat(None)
             if not quiet:
                 print(f'  {label} {met:g} MET: beats {starts[-1]}..{end - 1}, '
                       f'sim t = {node.sim_time_ns() / 1e9:7.1f} s, wall {time.monotonic() - t0:5.1f} s', flush=True)
-        reply = call(executor, stop, Trigger.Request())
+        reply = call(executor, stop_client, Trigger.Request(), stop=stop)
         if not reply.success:
             raise RuntimeError(reply.message)
         if not quiet:
@@ -254,7 +264,9 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     t = time.monotonic()
-    bag, starts = record_protocol(out / 'recordings', beats, args.warmup, seed, rtol, args.rtf)
+    with SignalStop() as stop:      # Ctrl-C while rclpy runs: a flag, acted on between steps
+        bag, starts = record_protocol(out / 'recordings', beats, args.warmup, seed, rtol, args.rtf,
+                                      stop=stop)
     record_wall = time.monotonic() - t
     doc = protocol_comparison(bag, starts, beats, args.warmup, seed, rtol, jobs)
     doc['rtf'] = args.rtf
@@ -285,4 +297,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print('interrupted (Ctrl-C); a recording in progress was finished', file=sys.stderr)
+        sys.exit(0)

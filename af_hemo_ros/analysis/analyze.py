@@ -279,7 +279,9 @@ def analyse_session(paths: list[str], skip_beats: int = DEFAULT_SKIP_BEATS, min_
     table, info = read_beats(paths)
     read_s = time.perf_counter() - t0
     if table.n == 0:
-        raise ValueError(f'no {BEAT_TYPE} messages in {", ".join(map(str, paths))}')
+        # say why, when the files themselves are the reason (truncated, damaged)
+        findings = ''.join(f'; {text}' for text in info['warnings'])
+        raise ValueError(f'no {BEAT_TYPE} messages in {", ".join(map(str, paths))}{findings}')
     segments = find_segments(table.columns, table.stream, table.n)
     t_s = stream_times_s(table)
     groups = group_beats(table, skip_beats, max_beats, segments)

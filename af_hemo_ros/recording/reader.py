@@ -6,7 +6,8 @@ e.g. the unfinished last file of a killed recording), a ``metadata.yaml`` path, 
 Schema, Channel, Metadata and Message records (also those inside chunks) are collected until
 the footer. If the file breaks off before the footer (a killed recorder), reading stops at
 the break and a ``RecoveryWarning`` says how many messages were recovered; messages in the
-incomplete last chunk are lost.
+incomplete last chunk are lost. A chunk whose CRC does not match (damaged bytes) is skipped
+with a warning, and reading goes on with the next chunk.
 
 Decoding uses the ``ros2msg`` schemas stored in the file (``mcap_ros2``), so no ROS install
 and no rclpy are needed, and any rosbag2 bag with our types works.
@@ -23,8 +24,9 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Iterable, Iterator
 
-from mcap.records import Channel, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _SPLIT_INDEX = re.compile(r'_(\d+)\.mcap$')
@@ -54,6 +56,8 @@ class FileReport:
     messages: int = 0
     complete: bool = False
     error: str = ''
+    truncated: bool = False       # the file ends before its footer (vs. damaged bytes)
+    bad_chunks: int = 0           # chunks skipped because their CRC did not match
 
 
 def _check_mcap_file(path: str) -> None:
@@ -207,9 +211,11 @@ class RecordingReader:
         last_time = None
         size = os.path.getsize(path)
         with open(path, 'rb') as f:
-            reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
+            # Chunks are checked one by one (not the whole data section), so one damaged
+            # chunk costs only its own messages.
+            reader = StreamReader(f, emit_chunks=True, record_size_limit=size)
             try:
-                for record in reader.records:
+                for record in self._unchunked(reader.records, report):
                     if isinstance(record, Message):
                         use = keep.get(record.channel_id)
                         if use is None:
@@ -237,12 +243,36 @@ class RecordingReader:
                 report.complete = True
             except Exception as exc:  # truncated or damaged: keep what was read so far
                 report.error = f'{type(exc).__name__}: {exc}'
+                # a record longer than the whole file: it was cut off (or its length damaged)
+                report.truncated = (isinstance(exc, (EndOfFile, RecordLengthLimitExceeded))
+                                    or f.tell() >= size)
         if not seen_header:
             text = f'{path} is corrupt: no valid MCAP header ({report.error or "empty"})'
             if self._required[path]:
                 raise ValueError(text)
             self._warn(f'skipping unfinished file: {text}')
-        elif not report.complete:
+            return
+        selected = ' of the selected type(s)' if wanted_types is not None or wanted_topics is not None else ''
+        if report.bad_chunks:
+            self._warn(f'{path} is damaged: {report.bad_chunks} chunk(s) failed the CRC check and '
+                       f'were skipped (their messages are lost); recovered {report.messages} '
+                       f'message(s){selected} from the rest')
+        if not report.complete:
             where = f' up to log time {last_time} ns' if last_time is not None else ''
-            self._warn(f'{path} is truncated (unfinished recording?): recovered {report.messages} '
-                       f'message(s){where}; the rest of the file is lost [{report.error}]')
+            what = ('is truncated (unfinished recording?)' if report.truncated
+                    else 'is damaged (unreadable record)')
+            self._warn(f'{path} {what}: recovered {report.messages} message(s){selected}{where}; '
+                       f'the rest of the file is lost [{report.error}]')
+
+    @staticmethod
+    def _unchunked(records, report: FileReport):
+        """The records with every chunk broken up into its records; a chunk that fails its
+        CRC check is counted in ``report.bad_chunks`` and skipped."""
+        for record in records:
+            if isinstance(record, Chunk):
+                try:
+                    yield from breakup_chunk(record, validate_crc=True)
+                except Exception:   # CRC mismatch, or a chunk too damaged to decompress
+                    report.bad_chunks += 1
+            else:
+                yield record
