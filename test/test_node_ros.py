@@ -54,6 +54,22 @@ def wait_beats(ros, log, n, timeout_s=15.0):
     return log.messages[start:]
 
 
+def accepted_at_s(ros, node, events, kind):
+    """Simulation time [s] at which the node accepted a change of ``kind``: its event's stamp.
+    Beats starting at or after it have the change; the beat in progress then does not. (Beats
+    received after a service reply may still be older ones, delivered late on a busy machine.)"""
+    assert ros.spin_until(lambda: any(e.kind == kind for e in events), 10), f'no {kind} event'
+    event = next(e for e in events if e.kind == kind)
+    return (stamp_ns(event) - node.epoch_ns) / NS
+
+
+def beats_from(ros, log, t_s, n, timeout_s=15.0):
+    """The first ``n`` beats that start at or after simulation time ``t_s``."""
+    later = lambda: [b for b in log.messages if b.t_start_s >= t_s - 1e-9]  # noqa: E731
+    assert ros.spin_until(lambda: len(later()) >= n, timeout_s), f'fewer than {n} beats after {t_s} s'
+    return later()[:n]
+
+
 def test_topics_and_services_have_the_documented_types(ros, patient):
     node, name = patient()
     expected = {f'{name}/state': 'af_hemo_msgs/msg/HemodynamicState',
@@ -139,7 +155,9 @@ def test_set_exercise_raises_heart_rate_and_output(ros, patient):
     rest = wait_beats(ros, beats, 4)
     response = ros.call(SetExercise, f'{name}/set_exercise', SetExercise.Request(met=4.0, ramp_s=0.0))
     assert response.success, response.message
-    after = wait_beats(ros, beats, 6)[2:]                   # the beat in progress keeps MET 1
+    t_accepted = accepted_at_s(ros, node, events, 'met')
+    assert all(b.met == 1.0 for b in beats.messages if b.t_start_s < t_accepted)  # incl. the one in progress
+    after = beats_from(ros, beats, t_accepted, 4)
     assert all(b.met == 4.0 for b in after)
     assert np.mean([b.heart_rate_bpm for b in after]) == pytest.approx(exercise_heart_rate(70.0, 4.0))
     assert np.mean([b.heart_rate_bpm for b in rest]) == pytest.approx(70.0)
@@ -234,7 +252,7 @@ def test_invalid_service_requests_are_rejected_and_change_nothing(ros, patient):
 
 
 def test_heart_rate_command_overrides_until_timeout(ros, patient):
-    node, name = patient(rhythm='paced', real_time_factor=20.0, heart_rate_command_timeout_s=2.0)
+    node, name = patient(rhythm='paced', real_time_factor=20.0, heart_rate_command_timeout_s=5.0)
     beats = ros.subscribe(BeatMetrics, f'{name}/beat')
     events = ros.subscribe(PatientEvent, f'{name}/events')
     command = ros.publisher(Float64, f'{name}/heart_rate_command')
@@ -244,19 +262,27 @@ def test_heart_rate_command_overrides_until_timeout(ros, patient):
         command.publish(Float64(data=bad))
     ros.spin_for(0.1)
     assert not node.setpoints.command_active and len(events) == 0
-    # command 110 bpm for ~4 s of sim time
-    t_end = node.sim_time_ns() + 4 * NS
-    while node.sim_time_ns() < t_end:
-        command.publish(Float64(data=110.0))
-        ros.spin_for(0.02)
+    # Hold the stream at a beat boundary (simulation time stands still), command 110 bpm, and
+    # release it for 4 beats (2.2 s of sim time < the 5 s timeout): however slowly this test
+    # process runs, those 4 beats are commanded and the command does not expire in between.
+    k = node.stream.beats_computed + 1
+    node.stream.hold_before_beat(k)
+    assert ros.spin_until(lambda: node.stream.beats_completed >= k, 10)
+    command.publish(Float64(data=110.0))
+    assert ros.spin_until(lambda: node.setpoints.command_active, 10)
+    node.stream.hold_before_beat(k + 4)
+    assert ros.spin_until(lambda: node.stream.beats_completed >= k + 4, 10)
+    node.stream.hold_before_beat(None)
+    assert ros.spin_until(lambda: len([b for b in beats if b.mean_heart_rate_bpm == 110.0]) >= 4, 10)
     commanded = [b for b in beats if b.mean_heart_rate_bpm == 110.0]
-    assert len(commanded) >= 3 and all(b.heart_rate_bpm == pytest.approx(110.0) for b in commanded)
-    # stop commanding: after 2 s of sim time the exercise rule (70 bpm) is back
+    assert [b.beat_index for b in commanded] == list(range(k, k + 4))
+    assert all(b.heart_rate_bpm == pytest.approx(110.0) for b in commanded)
+    # no more commands: after 5 s of sim time the exercise rule (70 bpm) is back
     assert ros.spin_until(lambda: len(events) >= 2 and beats[-1].mean_heart_rate_bpm == 70.0, 10)
     kinds = [(e.kind, e.new_value) for e in events]
     assert kinds[0] == ('heart_rate_command', '110') and kinds[1] == ('heart_rate_command', 'timeout')
     gap = (stamp_ns(events[1]) - stamp_ns(events[0])) / NS
-    assert gap > 2.0
+    assert gap > 5.0
 
 
 def test_use_sim_time_node_follows_clock_at_real_time_factor(ros, patient):
@@ -326,8 +352,8 @@ def test_reset_restores_start_targets(ros, patient):
     wait_beats(ros, beats, 3)
     response = ros.call(Trigger, f'{name}/reset', Trigger.Request())
     assert response.success and 'reset' in response.message
-    after = wait_beats(ros, beats, 3)
-    assert after[-1].met == 2.0
+    after = beats_from(ros, beats, accepted_at_s(ros, node, events, 'reset'), 3)
+    assert all(b.met == 2.0 for b in after)
     assert ros.get_parameters(name, 'met') == {'met': 2.0}
     assert ros.spin_until(lambda: any(e.kind == 'reset' for e in events), 5)
 
