@@ -1,15 +1,25 @@
 #!/usr/bin/env python3
 """Benchmark of the virtual_patient node (run as a subprocess, measured from outside).
 
-1. Real time (1x) for --duration seconds (default 60): lateness of every ~/state message
-   (receive wall time - header stamp: median, p99, max), drift of simulation time against
-   wall time over the run, and CPU use of the node process (from /proc/<pid>/stat).
-2. Highest sustained real_time_factor: the factor is raised step by step (--factors, default
-   10 20 50 100) through the node's parameter service, with every topic published; each step
-   runs --step-seconds of wall time and counts as sustained when simulation time advanced at
-   >= 97 % of the factor (measured on /clock, which costs the observer little).
+Default run, three parts:
 
-    .venv/bin/python benchmarks/bench_node.py [--duration 60] [--factors 10 20 50 100]
+1. Real time (1x) for --duration seconds (default 60): CPU use of the node process (from
+   /proc/<pid>/stat), lateness of every ~/state message (receive wall time - header stamp:
+   median, p99, max) and drift of simulation time against wall time.
+2. ``~/set_exercise`` latency vs real-time factor: at each factor of --latency-factors
+   (default 1 10 50 100; MET 1 <-> 2 steps, --calls per factor) the wall time from sending the
+   request to receiving the reply (median, p90, max) and the node's CPU meanwhile.
+3. Achievable real-time factor vs heart rate: the node is asked for --rtf (default 100, the
+   parameter's limit) at each mean heart rate of --hr (default 70 130 190 250 bpm; paced rhythm,
+   set through MET and resting rate), for --step-seconds each; the factor reached is measured
+   on /clock, and the node's own `real_time_factor` events (cannot keep up) are counted.
+
+``--soak S`` instead runs only a soak at 1x for S seconds (e.g. 600): RSS growth of the node
+(VmRSS after the first 10 s vs at the end, and the largest value), ~/state lateness p50 / p99 /
+max, drift, messages missing, CPU.
+
+    .venv/bin/python benchmarks/bench_node.py [--duration 60] [--latency-factors 1 10 50 100]
+                                              [--hr 70 130 190 250] [--rtf 100] [--soak 600]
 
 Numbers depend on the machine and on what else runs; compare within one run.
 """
@@ -39,33 +49,36 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from af_hemo_msgs.msg import BeatMetrics, HemodynamicState  # noqa: E402
+from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent  # noqa: E402
+from af_hemo_msgs.srv import SetExercise  # noqa: E402
 
 NS = 1_000_000_000
 NODE = '/virtual_patient'
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# (MET, resting HR) giving each mean heart rate with the exercise rule (+60 bpm at 8 METs)
+HR_SETTINGS = {70: (1.0, 70.0), 130: (8.0, 70.0), 190: (8.0, 130.0), 250: (8.0, 190.0)}
 
 
 def cpu_seconds(pid: int) -> float:
-    """utime + stime of ``pid`` and its descendants [s]."""
-    total = 0.0
-    pids = [pid]
-    while pids:
-        p = pids.pop()
-        try:
-            fields = Path(f'/proc/{p}/stat').read_text().rsplit(')', 1)[1].split()
-            total += (int(fields[11]) + int(fields[12])) / CLK_TCK
-            for task in Path(f'/proc/{p}/task').iterdir():
-                children = (task / 'children').read_text().split()
-                pids += [int(c) for c in children]
-        except (FileNotFoundError, ProcessLookupError):
-            continue
-    return total
+    """utime + stime of ``pid`` [s]."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def rss_kib(pid: int) -> int:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1])
+    raise RuntimeError('no VmRSS')
 
 
 def stamp_ns(t) -> int:
     return int(t.sec) * NS + int(t.nanosec)
+
+
+def pct(values, q) -> float:
+    return float(np.percentile(values, q)) if len(values) else float('nan')
 
 
 class Observer:
@@ -75,22 +88,22 @@ class Observer:
         self.node = rclpy.create_node('bench_observer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.lateness_ns: list[int] = []
-        self.state_index: list[int] = []
         self.state_recv: list[tuple[int, int]] = []     # (receive wall ns, stamp ns)
+        self.state_index: list[int] = []
         self.clock: list[tuple[int, int]] = []          # (receive monotonic ns, /clock ns)
+        self.events: list[PatientEvent] = []
         self.beats = 0
         if subscribe_state:
             self.node.create_subscription(HemodynamicState, f'{NODE}/state', self._on_state, QOS)
         self.node.create_subscription(Clock, '/clock', self._on_clock, QOS)
         self.node.create_subscription(BeatMetrics, f'{NODE}/beat', self._on_beat, QOS)
+        self.node.create_subscription(PatientEvent, f'{NODE}/events', self.events.append, QOS)
+        self.set_params = self.node.create_client(SetParameters, f'{NODE}/set_parameters')
+        self.set_exercise = self.node.create_client(SetExercise, f'{NODE}/set_exercise')
 
     def _on_state(self, msg):
-        now = time.time_ns()
-        s = stamp_ns(msg.header.stamp)
-        self.lateness_ns.append(now - s)
+        self.state_recv.append((time.time_ns(), stamp_ns(msg.header.stamp)))
         self.state_index.append(msg.sample_index)
-        self.state_recv.append((now, s))
 
     def _on_clock(self, msg):
         self.clock.append((time.monotonic_ns(), stamp_ns(msg.clock)))
@@ -111,16 +124,17 @@ class Observer:
             self.executor.spin_once(timeout_sec=0.05)
         return True
 
-    def set_parameter(self, name: str, value) -> None:
-        client = self.node.create_client(SetParameters, f'{NODE}/set_parameters')
-        assert self.spin_until(client.service_is_ready, 10), 'parameter service not available'
-        request = SetParameters.Request(parameters=[
-            ParameterMsg(name=name, value=Parameter(name, value=value).get_parameter_value())])
+    def call(self, client, request, timeout_s: float = 30.0):
+        assert self.spin_until(client.service_is_ready, 30), f'{client.srv_name} not available'
         future = client.call_async(request)
-        assert self.spin_until(future.done, 10), 'no answer from the parameter service'
-        result = future.result().results[0]
-        assert result.successful, result.reason
-        self.node.destroy_client(client)
+        assert self.spin_until(future.done, timeout_s), f'no answer from {client.srv_name}'
+        return future.result()
+
+    def set_parameters(self, **values) -> None:
+        request = SetParameters.Request(parameters=[
+            ParameterMsg(name=k, value=Parameter(k, value=v).get_parameter_value()) for k, v in values.items()])
+        for result in self.call(self.set_params, request).results:
+            assert result.successful, result.reason
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -128,11 +142,13 @@ class Observer:
         rclpy.try_shutdown(context=self.context)
 
 
-def start_node(rtf: float, publish_clock: bool) -> subprocess.Popen:
+def start_node(rtf: float, *extra: str, pythonpath: str | None = None) -> subprocess.Popen:
     exe = Path(sys.executable).parent / 'virtual_patient'
-    args = [str(exe), '--ros-args', '-p', f'real_time_factor:={rtf}',
-            '-p', f'publish_clock:={"true" if publish_clock else "false"}']
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    args = [str(exe), '--ros-args', '-p', f'real_time_factor:={rtf}', *extra]
+    env = dict(os.environ)
+    if pythonpath:      # A/B: run the node from another checkout
+        env['PYTHONPATH'] = pythonpath + os.pathsep + env.get('PYTHONPATH', '')
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
 
 
 def stop_node(proc: subprocess.Popen) -> str:
@@ -142,96 +158,161 @@ def stop_node(proc: subprocess.Popen) -> str:
     except subprocess.TimeoutExpired:
         proc.kill()
         _, err = proc.communicate()
+    if 'Traceback' in err:
+        print(err)
     return err
 
 
-def real_time_run(duration_s: float) -> None:
-    print(f'== 1x for {duration_s:g} s (observer subscribes to ~/state, ~/beat, /clock) ==')
-    obs = Observer(subscribe_state=True)
-    proc = start_node(1.0, publish_clock=True)
-    try:
-        assert obs.spin_until(lambda: len(obs.lateness_ns) > 50, 60), 'node did not start'
-        obs.lateness_ns.clear()
-        obs.state_recv.clear()
-        obs.state_index.clear()
-        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
-        obs.spin_for(duration_s)
-        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
-    finally:
-        err = stop_node(proc)
-        obs.close()
-    late_ms = np.array(obs.lateness_ns) / 1e6
+def lateness_report(obs: Observer, window_s: float) -> None:
     recv = np.array(obs.state_recv, dtype=np.int64)
+    late_ms = (recv[:, 0] - recv[:, 1]) / 1e6
     idx = np.array(obs.state_index)
-    window = max(1, int(min(10.0, duration_s / 4) * 100))          # first/last 10 s of messages
+    window = max(1, int(window_s * 100))
     drift_ms = (np.median(recv[-window:, 0] - recv[-window:, 1])
                 - np.median(recv[:window, 0] - recv[:window, 1])) / 1e6
     sim_span = (recv[-1, 1] - recv[0, 1]) / NS
     wall_span = (recv[-1, 0] - recv[0, 0]) / NS
     missing = int(np.sum(np.diff(idx) - 1))
     print(f'~/state messages received: {len(late_ms)} ({missing} missing in the index sequence)')
-    print(f'lateness (receive wall time - stamp): median {np.median(late_ms):.2f} ms, '
-          f'p99 {np.percentile(late_ms, 99):.2f} ms, max {late_ms.max():.2f} ms')
+    print(f'lateness (receive wall time - stamp): p50 {np.median(late_ms):.2f} ms, '
+          f'p99 {pct(late_ms, 99):.2f} ms, max {late_ms.max():.2f} ms')
     print(f'drift: median lateness of the last vs first {window / 100:g} s changed by {drift_ms:+.3f} ms; '
           f'sim time advanced {sim_span:.4f} s in {wall_span:.4f} s of wall time '
           f'(difference {1000 * (sim_span - wall_span):+.2f} ms)')
-    print(f'node CPU: {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % of one core '
+
+
+def real_time_run(duration_s: float, pythonpath: str | None) -> None:
+    print(f'== 1x for {duration_s:g} s (observer subscribes to ~/state, ~/beat, /clock) ==')
+    obs = Observer(subscribe_state=True)
+    proc = start_node(1.0, pythonpath=pythonpath)
+    try:
+        assert obs.spin_until(lambda: len(obs.state_recv) > 50, 60), 'node did not start'
+        obs.spin_for(2.0)                                # settle
+        obs.state_recv.clear()
+        obs.state_index.clear()
+        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+        obs.spin_for(duration_s)
+        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    finally:
+        stop_node(proc)
+        obs.close()
+    lateness_report(obs, min(10.0, duration_s / 4))
+    print(f'node CPU at 1x: {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % of one core '
           f'(over {wall1 - wall0:.1f} s)')
-    if 'Traceback' in err:
-        print(err)
 
 
-def factor_ramp(factors: list[float], step_s: float, subscribe_state: bool) -> None:
-    what = '~/state, ~/beat, /clock' if subscribe_state else '~/beat, /clock'
-    print(f'\n== real_time_factor ramp {factors}, {step_s:g} s each (observer: {what}) ==')
-    obs = Observer(subscribe_state=subscribe_state)
-    proc = start_node(factors[0], publish_clock=True)
-    best = None
+def latency_vs_factor(factors: list[float], calls: int, pythonpath: str | None) -> None:
+    print(f'\n== ~/set_exercise latency vs real_time_factor ({calls} calls per factor; observer: '
+          f'~/beat, /clock, ~/events) ==')
+    obs = Observer(subscribe_state=False)
+    proc = start_node(factors[0], pythonpath=pythonpath)
     try:
         assert obs.spin_until(lambda: len(obs.clock) > 10, 60), 'node did not start'
         for rtf in factors:
-            obs.set_parameter('real_time_factor', float(rtf))
-            obs.spin_for(1.0)                                  # settle
+            obs.set_parameters(real_time_factor=float(rtf))
+            obs.spin_for(2.0)                            # settle
+            cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+            latencies = []
+            for i in range(calls):
+                t0 = time.monotonic()
+                reply = obs.call(obs.set_exercise, SetExercise.Request(met=2.0 if i % 2 == 0 else 1.0))
+                latencies.append(1000 * (time.monotonic() - t0))
+                assert reply.success, reply.message
+                obs.spin_for(0.1)
+            cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+            ms = np.array(latencies)
+            print(f'rtf {rtf:>5g}: latency p50 {np.median(ms):6.1f} ms, p90 {pct(ms, 90):6.1f} ms, '
+                  f'max {ms.max():6.1f} ms; node CPU {100 * (cpu1 - cpu0) / (wall1 - wall0):5.1f} %')
+    finally:
+        stop_node(proc)
+        obs.close()
+
+
+def factor_vs_heart_rate(hrs: list[int], rtf: float, step_s: float, pythonpath: str | None) -> None:
+    print(f'\n== achievable real_time_factor vs heart rate (requested {rtf:g}x, paced rhythm, '
+          f'{step_s:g} s each; observer: ~/beat, /clock, ~/events) ==')
+    obs = Observer(subscribe_state=False)
+    proc = start_node(1.0, '-p', 'rhythm:=paced', pythonpath=pythonpath)
+    try:
+        assert obs.spin_until(lambda: len(obs.clock) > 10, 60), 'node did not start'
+        for hr in hrs:
+            met, resting = HR_SETTINGS[hr]
+            obs.set_parameters(real_time_factor=1.0)
+            obs.set_parameters(met=met, resting_heart_rate_bpm=resting)
+            obs.spin_for(2.0)                            # the new rate is in effect
+            obs.set_parameters(real_time_factor=float(rtf))
+            obs.spin_for(1.0)
             obs.clock.clear()
-            obs.state_index.clear()
+            n_events = len(obs.events)
             cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
             obs.spin_for(step_s)
             cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
             clock = np.array(obs.clock, dtype=np.int64)
             speed = (clock[-1, 1] - clock[0, 1]) / (clock[-1, 0] - clock[0, 0])
-            ok = speed >= 0.97 * rtf
-            extra = ''
-            if subscribe_state and obs.state_index:
-                idx = np.array(obs.state_index)
-                expected = idx[-1] - idx[0] + 1
-                extra = f', ~/state delivered {100 * len(idx) / expected:.1f} %'
-            print(f'rtf {rtf:>5g}: sim advanced at {speed:6.2f}x ({100 * speed / rtf:5.1f} %), '
-                  f'node CPU {100 * (cpu1 - cpu0) / (wall1 - wall0):5.1f} %{extra} '
-                  f'-> {"sustained" if ok else "NOT sustained"}')
-            if ok:
-                best = rtf
-            else:
-                break
+            behind = sum(e.kind == 'real_time_factor' and 'cannot keep up' in e.message
+                         for e in obs.events[n_events:])
+            print(f'{hr:>4d} bpm: reached {speed:6.1f}x ({100 * speed / rtf:5.1f} % of {rtf:g}x), '
+                  f'node CPU {100 * (cpu1 - cpu0) / (wall1 - wall0):5.1f} %, '
+                  f'"cannot keep up" events: {behind}')
     finally:
-        err = stop_node(proc)
+        stop_node(proc)
         obs.close()
-    behind = err.count('fell')
-    print(f'highest sustained real_time_factor: {best} (node warned {behind} time(s) that it fell behind)')
+
+
+def soak(duration_s: float, pythonpath: str | None) -> None:
+    print(f'== soak: 1x for {duration_s:g} s (observer subscribes to ~/state, ~/beat, /clock) ==')
+    obs = Observer(subscribe_state=True)
+    proc = start_node(1.0, pythonpath=pythonpath)
+    rss = []
+    try:
+        assert obs.spin_until(lambda: len(obs.state_recv) > 50, 60), 'node did not start'
+        obs.spin_for(10.0)                               # imports, caches, DDS discovery settle
+        obs.state_recv.clear()
+        obs.state_index.clear()
+        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+        end = wall0 + duration_s
+        next_report = wall0 + 60.0
+        while time.monotonic() < end:
+            rss.append(rss_kib(proc.pid))
+            obs.spin_for(min(10.0, max(0.0, end - time.monotonic())))
+            if time.monotonic() >= next_report:
+                print(f'  {time.monotonic() - wall0:5.0f} s: RSS {rss[-1] / 1024:.1f} MiB, '
+                      f'{len(obs.state_recv)} states', flush=True)
+                next_report += 60.0
+        rss.append(rss_kib(proc.pid))
+        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    finally:
+        stop_node(proc)
+        obs.close()
+    print(f'RSS: {rss[0] / 1024:.2f} MiB after the first 10 s, {rss[-1] / 1024:.2f} MiB at the end '
+          f'(growth {(rss[-1] - rss[0]) / 1024:+.3f} MiB, largest {max(rss) / 1024:.2f} MiB)')
+    lateness_report(obs, 10.0)
+    print(f'node CPU: {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % of one core (over {wall1 - wall0:.1f} s)')
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=60.0, help='1x run length [s] (default 60)')
-    parser.add_argument('--factors', type=float, nargs='+', default=[10, 20, 50, 100])
-    parser.add_argument('--step-seconds', type=float, default=8.0, help='wall time per factor [s]')
-    parser.add_argument('--skip-realtime', action='store_true')
-    parser.add_argument('--with-state-subscriber', action='store_true',
-                        help='also subscribe to ~/state during the ramp (measures delivery; the '
-                             'Python subscriber competes with the node for the CPU)')
+    parser.add_argument('--latency-factors', type=float, nargs='+', default=[1, 10, 50, 100])
+    parser.add_argument('--calls', type=int, default=20, help='set_exercise calls per factor')
+    parser.add_argument('--hr', type=int, nargs='+', default=sorted(HR_SETTINGS), choices=sorted(HR_SETTINGS),
+                        help='mean heart rates [bpm] for the achievable-factor part')
+    parser.add_argument('--rtf', type=float, default=100.0, help='factor requested in that part')
+    parser.add_argument('--step-seconds', type=float, default=8.0, help='wall time per heart rate [s]')
+    parser.add_argument('--skip', nargs='*', default=[], choices=['realtime', 'latency', 'factor'])
+    parser.add_argument('--soak', type=float, default=None, metavar='S', help='only a soak of S s at 1x')
+    parser.add_argument('--node-pythonpath', default=None, metavar='DIR',
+                        help='run the node from another checkout (A/B comparisons)')
     args = parser.parse_args(argv)
-    if not args.skip_realtime:
-        real_time_run(args.duration)
-    factor_ramp(args.factors, args.step_seconds, args.with_state_subscriber)
+    if args.soak is not None:
+        soak(args.soak, args.node_pythonpath)
+        return 0
+    if 'realtime' not in args.skip:
+        real_time_run(args.duration, args.node_pythonpath)
+    if 'latency' not in args.skip:
+        latency_vs_factor(args.latency_factors, args.calls, args.node_pythonpath)
+    if 'factor' not in args.skip:
+        factor_vs_heart_rate(args.hr, args.rtf, args.step_seconds, args.node_pythonpath)
     return 0
 
 

@@ -27,7 +27,7 @@ from typing import Callable
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.executors import ShutdownException, SingleThreadedExecutor, TimeoutException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -61,27 +61,15 @@ class MessageLog:
         self.messages.append(msg)
 
 
-# Callbacks of the probe run per drain at most (a bound, so a flood cannot stall the nodes).
-MAX_PROBE_CALLBACKS_PER_DRAIN = 5000
-
-
 class RosHarness:
-    """An rclpy Context, a probe node and the nodes under test, torn down on exit.
-
-    The probe (subscriptions, clients) has an executor of its own, drained completely between
-    two callbacks of the nodes under test: a patient whose timer is always due (far faster
-    than real time, or a starved CPU) then cannot hold up the delivery of what it published,
-    as it would in one shared executor, which takes one message per subscription per round.
-    """
+    """An rclpy Context + SingleThreadedExecutor + a probe node, torn down on exit."""
 
     def __init__(self, probe_name: str = 'test_probe'):
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
-        self.probe_executor = SingleThreadedExecutor(context=self.context)
         self._nodes: list = []
-        self.probe = rclpy.create_node(probe_name, context=self.context)
-        self.probe_executor.add_node(self.probe)
+        self.probe = self.add(rclpy.create_node(probe_name, context=self.context))
 
     # ---- life cycle ---------------------------------------------------------------------------
     def __enter__(self) -> 'RosHarness':
@@ -109,36 +97,14 @@ class RosHarness:
     def close(self) -> None:
         for node in reversed(list(self._nodes)):
             self.remove(node)
-        self.probe_executor.remove_node(self.probe)
-        self.probe.destroy_node()
-        self.probe_executor.shutdown()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
 
     # ---- spinning -----------------------------------------------------------------------------
-    def drain_probe(self) -> None:
-        """Run every probe callback that is ready now (messages received, responses)."""
-        for _ in range(MAX_PROBE_CALLBACKS_PER_DRAIN):
-            try:
-                handler, _entity, _node = self.probe_executor.wait_for_ready_callbacks(timeout_sec=0.0)
-            except (TimeoutException, ShutdownException):
-                return
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
-
-    def spin_once(self, timeout_s: float = 0.02) -> None:
-        """One callback of the nodes under test, then everything the probe has received."""
-        if self._nodes:
-            self.executor.spin_once(timeout_sec=timeout_s)
-        else:
-            self.probe_executor.spin_once(timeout_sec=timeout_s)
-        self.drain_probe()
-
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.spin_once(min(0.05, max(0.0, end - time.monotonic())))
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float = 10.0) -> bool:
         """Spin until ``predicate()`` is true; False if it was not within ``timeout_s``."""
@@ -146,7 +112,7 @@ class RosHarness:
         while not predicate():
             if time.monotonic() > end:
                 return False
-            self.spin_once(0.02)
+            self.executor.spin_once(timeout_sec=0.02)
         return True
 
     def wait_future(self, future, timeout_s: float = 10.0):

@@ -68,6 +68,17 @@ class RecordingHook:
         except (OSError, ValueError) as exc:
             self._fail(exc)      # e.g. disk full: stop recording, keep the patient running
 
+    def write_serialized(self, relative_topic: str, data: list[bytes], stamps_ns) -> None:
+        """Write already serialized messages (e.g. a block of ~/state) at their stamps."""
+        if self._recorder is None:
+            return
+        topic, write = self._names[relative_topic], self._recorder.write_serialized
+        try:
+            for raw, stamp in zip(data, stamps_ns):
+                write(topic, raw, int(stamp))
+        except (OSError, ValueError) as exc:
+            self._fail(exc)
+
     def tick(self) -> None:
         """From the node's timer: flush the recording when its flush interval is due."""
         if self._recorder is None:

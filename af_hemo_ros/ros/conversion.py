@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import math
+import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -17,6 +18,7 @@ from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, Patien
 from af_hemo_ros import __version__
 from af_hemo_ros.model import METRIC_NAMES, SIGNAL_NAMES, SIGNAL_UNITS, Parameters
 from af_hemo_ros.patient.stream import BeatContext, SampleBlock
+from af_hemo_ros.ros import state_cdr
 from af_hemo_ros.timebase import NS_PER_S, split_ns
 
 _SIGNAL_COLUMN = {name: i for i, name in enumerate(SIGNAL_NAMES)}
@@ -59,6 +61,21 @@ def state_messages(block: SampleBlock, epoch_ns: int) -> list[HemodynamicState]:
             setattr(msg, name, v)
         out.append(msg)
     return out
+
+
+_CLOCK = struct.Struct('<4siI')       # rosgraph_msgs/Clock: builtin_interfaces/Time clock
+
+
+def clock_bytes(stamp_ns: int) -> bytes:
+    """CDR bytes of ``rosgraph_msgs/Clock(clock=stamp)`` (published once per tick)."""
+    sec, nanosec = split_ns(stamp_ns)
+    return _CLOCK.pack(state_cdr.ENCAPSULATION, sec, nanosec)
+
+
+def state_bytes(block: SampleBlock, epoch_ns: int):
+    """(CDR bytes of each ~/state message of ``block``, their stamps [ns]): the messages of
+    :func:`state_messages`, serialized in one numpy pass (ros/state_cdr.py)."""
+    return state_cdr.serialized_states(block, epoch_ns, STATE_SIGNALS, _STATE_COLUMNS)
 
 
 class WaveformChunker:

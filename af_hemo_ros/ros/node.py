@@ -23,6 +23,7 @@ import yaml
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -42,6 +43,7 @@ from af_hemo_ros.ros.bag_hook import RecordingHook
 from af_hemo_ros.ros.console import ConsoleSummary, banner_text
 from af_hemo_ros.ros.node_parameters import (EFFECTS, PARAMETERS, SPECS, check_together,
                                              integers_to_doubles)
+from af_hemo_ros.patient.keep_up import KeepUpMonitor
 from af_hemo_ros.patient.pacing import PacingClock
 from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
 from af_hemo_ros.patient.setpoints import Setpoints
@@ -110,12 +112,17 @@ class VirtualPatientNode(Node):
             self._console = ConsoleSummary()
         self._recording = RecordingHook(self)
 
-        self._pub_state = self.create_publisher(HemodynamicState, '~/state', DATA_QOS)
-        self._pub_waveforms = self.create_publisher(WaveformChunk, '~/waveforms', DATA_QOS)
-        self._pub_beat = self.create_publisher(BeatMetrics, '~/beat', DATA_QOS)
-        self._pub_events = self.create_publisher(PatientEvent, '~/events', DATA_QOS)
-        self._pub_info = self.create_publisher(PatientInfo, '~/info', LATCHED_QOS)
-        self._pub_clock = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        # No QoS event handlers on the publishers: the executor rebuilds its wait set from
+        # every entity on each wake-up (twice per 100 Hz tick), and these six were a good part
+        # of the node's CPU at 1x. A subscriber with incompatible QoS still warns on its side.
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._pub_state = self.create_publisher(HemodynamicState, '~/state', DATA_QOS, event_callbacks=quiet)
+        self._pub_waveforms = self.create_publisher(WaveformChunk, '~/waveforms', DATA_QOS,
+                                                    event_callbacks=quiet)
+        self._pub_beat = self.create_publisher(BeatMetrics, '~/beat', DATA_QOS, event_callbacks=quiet)
+        self._pub_events = self.create_publisher(PatientEvent, '~/events', DATA_QOS, event_callbacks=quiet)
+        self._pub_info = self.create_publisher(PatientInfo, '~/info', LATCHED_QOS, event_callbacks=quiet)
+        self._pub_clock = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS, event_callbacks=quiet)
         self.create_subscription(Float64, '~/heart_rate_command', self._on_heart_rate_command, DATA_QOS)
         self.create_service(SetExercise, '~/set_exercise', self._on_set_exercise)
         self.create_service(SetHeartRate, '~/set_heart_rate', self._on_set_heart_rate)
@@ -131,6 +138,7 @@ class VirtualPatientNode(Node):
         # t_sim = 0 is now: wall time for the stamps, steady time for the pacing.
         self._epoch_ns = time.time_ns()
         self._pacing = PacingClock(v['real_time_factor'])
+        self._keep_up = KeepUpMonitor()
         self._last_tick_ns = time.monotonic_ns()
         self._timer = self.create_timer(1.0 / TICK_HZ, self._on_tick,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -196,7 +204,10 @@ class VirtualPatientNode(Node):
                         message=f'no heart_rate_command for {self._setpoints.command_timeout_s:g} s '
                                 'of simulation time: the exercise rule sets the heart rate again')
         if self._values['publish_clock'] or self._pacing.real_time_factor != 1.0:
-            self._pub_clock.publish(ClockMsg(clock=conversion.time_msg(self._stamp_now())))
+            self._pub_clock.publish(conversion.clock_bytes(self._stamp_now()))
+        change = self._keep_up.update(now, result.reached_ns, self._pacing.real_time_factor)
+        if change is not None:
+            self._report_keep_up(change)
         lag = self._pacing.lag_wall_s(result.reached_ns)
         if lag > MAX_LAG_WALL_S:
             self.get_logger().warning(
@@ -205,9 +216,12 @@ class VirtualPatientNode(Node):
             self._pacing.rebase(result.reached_ns)
 
     def _publish_samples(self, block: SampleBlock) -> None:
-        for msg in conversion.state_messages(block, self._epoch_ns):
-            self._pub_state.publish(msg)
-            self._recording.write('~/state', msg)
+        # serialized in one pass per block: no Python message object per sample
+        data, stamps = conversion.state_bytes(block, self._epoch_ns)
+        publish = self._pub_state.publish
+        for raw in data:
+            publish(raw)
+        self._recording.write_serialized('~/state', data, stamps)
         for chunk in self._chunker.add(block, self._epoch_ns):
             self._pub_waveforms.publish(chunk)
 
@@ -217,6 +231,19 @@ class VirtualPatientNode(Node):
         self._recording.write('~/beat', msg)
         if self._console is not None:
             self._console.beat(msg, item.beat.t_end_s)
+
+    def _report_keep_up(self, change) -> None:
+        """Say when the machine cannot sustain the requested real_time_factor (and when it
+        can again): a `real_time_factor` event, a console line, a log line."""
+        if change.state == 'behind':
+            message = (f'cannot keep up with real_time_factor {change.requested:g}: reached '
+                       f'{change.achieved:.3g}x over the last {change.window_wall_s:.1f} s of wall time')
+            self.get_logger().warning(message)
+        else:
+            message = (f'keeping up with real_time_factor {change.requested:g} again '
+                       f'({change.achieved:.3g}x over the last {change.window_wall_s:.1f} s)')
+        self._event('real_time_factor', 'real_time_factor', f'{change.requested:g}',
+                    f'{change.achieved:.3g}', change.achieved, message=message)
 
     def _report_recording_failure(self, message: str) -> None:
         """The recording stopped by itself (disk full...): say so everywhere it shows."""
