@@ -284,12 +284,12 @@ class BagRecorder:
                     self._open_file()
                 self._writer.add_message(self._channel_ids[topic_name], log_time=stamp_ns, data=data,
                                          publish_time=stamp_ns, sequence=0)
+                self._current.add(stamp_ns, len(data))
+                topic.count += 1
+                self._flush_if_due_locked()
             except OSError as exc:
                 self._fail(exc)
                 raise
-            self._current.add(stamp_ns, len(data))
-            topic.count += 1
-            self._flush_if_due_locked()
 
     def flush_if_due(self) -> bool:
         """Flush + fsync the chunk in progress if ``flush_interval_s`` has passed since the last
@@ -298,7 +298,11 @@ class BagRecorder:
         with self._lock:
             if self._closed:
                 return False
-            return self._flush_if_due_locked()
+            try:
+                return self._flush_if_due_locked()
+            except OSError as exc:
+                self._fail(exc)
+                raise
 
     def _flush_if_due_locked(self) -> bool:
         now = self._clock()
