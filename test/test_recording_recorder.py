@@ -177,7 +177,10 @@ def test_sigkill_leaves_an_analysable_bag(tmp_path, patient):
     proc = start_recorder(tmp_path)
     bag = tmp_path / 'live'
     assert wait_for(lambda: finished_files(bag) >= 3), 'no split files appeared'
-    time.sleep(0.3)  # part of the next file is in flight
+    # kill while a file is in flight: one more .mcap than metadata.yaml lists, with data in it
+    in_flight = lambda: (len(list(bag.glob('*.mcap'))) > finished_files(bag)  # noqa: E731
+                         and max(p.stat().st_size for p in bag.glob('*.mcap')) > 0)
+    assert wait_for(in_flight), 'no file in flight'
     proc.kill()
     proc.communicate(timeout=10)
     assert proc.returncode == -signal.SIGKILL
