@@ -1,5 +1,6 @@
 """Truncated and CRC-damaged .mcap files: the reader says what is wrong and how much it
 recovered, and `af-hemo analyze` shows that finding also when no beat survived."""
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,7 +24,10 @@ def stamped(cls, t_ns, **fields):
 
 def write_session(tmp_path, n_beats=120, chunk_size=4_000):
     """One .mcap: 100 Hz states and a beat every 80 states (small chunks: many of them)."""
-    with BagRecorder(str(tmp_path), 'session', chunk_size=chunk_size, split_seconds=1e6) as rec:
+    # a frozen clock: no wall-time flush, so the chunk layout (and which chunk is damaged) is
+    # the same on every run, however slow the machine
+    with BagRecorder(str(tmp_path), 'session', chunk_size=chunk_size, split_seconds=1e6,
+                     clock=lambda: 0.0) as rec:
         rec.add_topic('/virtual_patient/state', HemodynamicState, QoSProfile(depth=10))
         rec.add_topic('/virtual_patient/beat', BeatMetrics, QoSProfile(depth=10))
         for i in range(n_beats * 80):
@@ -49,9 +53,10 @@ def flip_bytes_in_a_chunk(path: Path, fraction: float) -> None:
     path.write_bytes(bytes(data))
 
 
-def analyze(*args):
-    return subprocess.run([sys.executable, '-m', 'af_hemo_ros.cli', 'analyze', *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+def analyze(path, *args):
+    # run where the bag is: the default timeline figure goes to the working directory
+    return subprocess.run([sys.executable, '-m', 'af_hemo_ros.cli', 'analyze', str(path), *map(str, args)],
+                          capture_output=True, text=True, timeout=120, cwd=os.path.dirname(os.path.abspath(path)))
 
 
 def test_a_crc_failure_is_named_and_the_rest_of_the_file_still_read(tmp_path):

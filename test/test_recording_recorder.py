@@ -193,7 +193,8 @@ def test_sigkill_leaves_an_analysable_bag(tmp_path, patient):
     assert any('truncated' in w or 'skipping unfinished' in w for w in reader.warnings)
     assert sum(r.complete for r in reader.reports) >= 3
     result = subprocess.run([sys.executable, '-m', 'af_hemo_ros.cli', 'analyze', str(bag), '--skip-beats', '2', '--min-beats', '3',
-                             '--json', str(tmp_path / 'out.json')], capture_output=True, text=True, timeout=60)
+                             '--json', str(tmp_path / 'out.json')], capture_output=True, text=True, timeout=60,
+                            cwd=tmp_path)  # the default timeline figure goes to the working directory
     assert result.returncode == 0, result.stderr
     assert 'Traceback' not in result.stderr and 'warning' in result.stderr.lower()
     assert (tmp_path / 'out.json').exists()
