@@ -135,7 +135,7 @@ def chamber_pressures(y, E, prm, pr):
 
 
 @njit(cache=True, error_model='numpy')
-def _node_scales(prm, sc):
+def node_scales(prm, sc):
     """sc[i] = 1 for chambers, 1/C for compliance nodes (the volume-to-state factor)."""
     for i in range(4):
         sc[i] = 1.0
@@ -147,23 +147,65 @@ def _node_scales(prm, sc):
     sc[9] = 1.0 / prm[P_C_PVN]
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def valve_terms(y, pr, prm, k):
+    """The valve physics of valve k (mi, ao, ti, po), written once for the right-hand side,
+    the Jacobian and the signals.
+
+    Returns (q, dq_ddp, dq_dth, acc, dacc_ddp, dacc_dth, dacc_dom): the flow Q [ml/s] from
+    VALVE_FROM[k] to VALVE_TO[k] and its slopes in Δp = p_from - p_to and θ, and the leaflet's
+    angular acceleration dω/dt = F·gate [rad/s²] with its slopes in Δp, θ and ω (all 0 for
+    the orifice valve, whose leaflet states stay constant).
+    """
+    dp = pr[VALVE_FROM[k]] - pr[VALVE_TO[k]]
+    if prm[P_DYNAMIC] > 0.5:
+        th = y[I_THETA + k]
+        om = y[I_OMEGA + k]
+        q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
+        F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, prm[P_KP], prm[P_KF], prm[P_KB],
+                                                 prm[P_KV + k])
+        gate = leaflet_gate(F, th, prm[P_THMIN], prm[P_THMAX + k])
+        return (q, gq, qth, F * gate, gate * (dF_ddp + dF_dq * gq), gate * (dF_dth + dF_dq * qth),
+                -gate * prm[P_KF])
+    q, gq = orifice_valve_flow(dp, prm[P_CQ + k])
+    return q, gq, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
 @njit(cache=True, error_model='numpy')
 def valve_flows(y, pr, prm, q):
     """Valve flows q[0..3] (mi, ao, ti, po) [ml/s]."""
-    dynamic = prm[P_DYNAMIC] > 0.5
     for k in range(4):
-        dp = pr[VALVE_FROM[k]] - pr[VALVE_TO[k]]
-        if dynamic:
-            q[k] = dynamic_valve_flow(dp, y[I_THETA + k], prm[P_CQ + k], prm[P_ARDEN])[0]
-        else:
-            q[k] = orifice_valve_flow(dp, prm[P_CQ + k])[0]
+        q[k] = valve_terms(y, pr, prm, k)[0]
+
+
+@njit(cache=True, error_model='numpy')
+def clamp_leaflets(y, prm):
+    """Leaflet stops: theta limited to [theta_min, theta_max], omega reset at a stop.
+    Returns True if a leaflet was moved or stopped (the caller then re-evaluates f)."""
+    clamped = False
+    if prm[P_DYNAMIC] < 0.5:
+        return clamped
+    thmin = prm[P_THMIN]
+    for k in range(4):
+        thmax = prm[P_THMAX + k]
+        if y[I_THETA + k] >= thmax:
+            if y[I_THETA + k] > thmax or y[I_OMEGA + k] != 0.0:
+                clamped = True
+            y[I_THETA + k] = thmax
+            y[I_OMEGA + k] = 0.0
+        elif y[I_THETA + k] <= thmin:
+            if y[I_THETA + k] < thmin or y[I_OMEGA + k] != 0.0:
+                clamped = True
+            y[I_THETA + k] = thmin
+            y[I_OMEGA + k] = 0.0
+    return clamped
 
 
 @njit(cache=True, error_model='numpy')
 def rhs(y, E, prm, f):
     """dy/dt of the 22-state model for chamber elastances E = (E_la, E_lv, E_ra, E_rv)."""
     sc = np.empty(10)
-    _node_scales(prm, sc)
+    node_scales(prm, sc)
     rhs_work(y, E, prm, f, sc, np.empty(10))
 
 
@@ -174,20 +216,13 @@ def rhs_work(y, E, prm, f, sc, pr):
     for i in range(N_STATE):
         f[i] = 0.0
     dynamic = prm[P_DYNAMIC] > 0.5
-    thmin = prm[P_THMIN]
     for k in range(4):
         a = VALVE_FROM[k]
         b = VALVE_TO[k]
-        dp = pr[a] - pr[b]
+        q, _gq, _qth, acc, _ap, _ath, _aom = valve_terms(y, pr, prm, k)
         if dynamic:
-            th = y[I_THETA + k]
-            om = y[I_OMEGA + k]
-            q = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])[0]
-            F = leaflet_force(dp, q, th, om, prm[P_KP], prm[P_KF], prm[P_KB], prm[P_KV + k])[0]
-            f[I_THETA + k] = om
-            f[I_OMEGA + k] = F * leaflet_gate(F, th, thmin, prm[P_THMAX + k])
-        else:
-            q = orifice_valve_flow(dp, prm[P_CQ + k])[0]
+            f[I_THETA + k] = y[I_OMEGA + k]
+            f[I_OMEGA + k] = acc
         f[a] -= q * sc[a]
         f[b] += q * sc[b]
     q = (pr[6] - pr[2]) / prm[P_R_SVN]   # systemic veins -> right atrium
@@ -215,80 +250,6 @@ def _inductor_rl(prm, j):
     if j == 2:
         return prm[P_R_PAS], prm[P_L_PAS]
     return prm[P_R_PAT], prm[P_L_PAT]
-
-
-@njit(cache=True, error_model='numpy')
-def jacobian(y, E, dE, prm, J, ft):
-    """Analytic Jacobian J = ∂f/∂y (22x22) and explicit time derivative ft = ∂f/∂t.
-
-    The sqrt valve law's slope is capped near Δp = 0 (valves.DP_REGULARIZATION_MMHG); the
-    W-method integrator only needs a stable approximation, not the exact Jacobian.
-    """
-    pr = np.empty(10)
-    sc = np.empty(10)
-    G = np.zeros((N_STATE, 10))   # ∂f/∂(node pressure)
-    chamber_pressures(y, E, prm, pr)
-    _node_scales(prm, sc)
-    for i in range(N_STATE):
-        ft[i] = 0.0
-        for j in range(N_STATE):
-            J[i, j] = 0.0
-    dynamic = prm[P_DYNAMIC] > 0.5
-    thmin = prm[P_THMIN]
-    for k in range(4):
-        a = VALVE_FROM[k]
-        b = VALVE_TO[k]
-        dp = pr[a] - pr[b]
-        if dynamic:
-            th = y[I_THETA + k]
-            om = y[I_OMEGA + k]
-            q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
-            F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, prm[P_KP], prm[P_KF], prm[P_KB],
-                                                     prm[P_KV + k])
-            gate = leaflet_gate(F, th, thmin, prm[P_THMAX + k])
-            J[I_THETA + k, I_OMEGA + k] = 1.0
-            dwdp = gate * (dF_ddp + dF_dq * gq)
-            G[I_OMEGA + k, a] += dwdp
-            G[I_OMEGA + k, b] -= dwdp
-            J[I_OMEGA + k, I_THETA + k] += gate * (dF_dth + dF_dq * qth)
-            J[I_OMEGA + k, I_OMEGA + k] += -gate * prm[P_KF]
-            J[a, I_THETA + k] -= sc[a] * qth
-            J[b, I_THETA + k] += sc[b] * qth
-        else:
-            q, gq = orifice_valve_flow(dp, prm[P_CQ + k])
-        G[a, a] -= sc[a] * gq
-        G[a, b] += sc[a] * gq
-        G[b, a] += sc[b] * gq
-        G[b, b] -= sc[b] * gq
-    for n in range(2):
-        if n == 0:
-            a, b, g = 6, 2, 1.0 / prm[P_R_SVN]
-        else:
-            a, b, g = 9, 0, 1.0 / prm[P_R_PVN]
-        G[a, a] -= sc[a] * g
-        G[a, b] += sc[a] * g
-        G[b, a] += sc[b] * g
-        G[b, b] -= sc[b] * g
-    for j in range(4):
-        s = I_QSAS + j
-        a = IND_FROM[j]
-        b = IND_TO[j]
-        R, L = _inductor_rl(prm, j)
-        J[a, s] -= sc[a]
-        J[b, s] += sc[b]
-        G[s, a] += 1.0 / L
-        G[s, b] -= 1.0 / L
-        J[s, s] = -R / L
-    for n in range(10):
-        if n < 4:
-            e = E[n]
-            dpt = dE[n] * (y[n] - prm[P_V0 + n])
-            for i in range(N_STATE):
-                J[i, n] += G[i, n] * e
-                ft[i] += G[i, n] * dpt
-        else:
-            for i in range(N_STATE):
-                J[i, n] += G[i, n]
 
 
 @njit(cache=True, error_model='numpy')
@@ -348,9 +309,9 @@ def _add_flow_derivative(Jc, sc, E, a, b, g):
 def jacobian_ring(y, E, dE, prm, Jc, jv, ft):
     """The Jacobian in structured form: Jc (14x14, RING order) for the circulation states,
     jv (4x6) for the valve leaflet entries (JV_*), and ft = ∂f/∂t (22, state order).
-    Same derivatives as `jacobian`; only the storage differs."""
+    `jacobian` scatters the same entries into a dense matrix."""
     sc = np.empty(10)
-    _node_scales(prm, sc)
+    node_scales(prm, sc)
     jacobian_ring_work(y, E, dE, prm, Jc, jv, ft, sc, np.empty(10), np.empty(10))
 
 
@@ -371,30 +332,20 @@ def jacobian_ring_work(y, E, dE, prm, Jc, jv, ft, sc, pr, dpt):
     for n in range(4):
         dpt[n] = dE[n] * (y[n] - prm[P_V0 + n])
     dynamic = prm[P_DYNAMIC] > 0.5
-    thmin = prm[P_THMIN]
     for k in range(4):
         a = VALVE_FROM[k]
         b = VALVE_TO[k]
-        dp = pr[a] - pr[b]
+        _q, gq, qth, _acc, dwdp, dw_dth, dw_dom = valve_terms(y, pr, prm, k)
         if dynamic:
-            th = y[I_THETA + k]
-            om = y[I_OMEGA + k]
-            q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
-            F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, prm[P_KP], prm[P_KF], prm[P_KB],
-                                                     prm[P_KV + k])
-            gate = leaflet_gate(F, th, thmin, prm[P_THMAX + k])
-            dwdp = gate * (dF_ddp + dF_dq * gq)
             ea = E[a] if a < 4 else 1.0
             eb = E[b] if b < 4 else 1.0
             jv[k, JV_A_TH] = -sc[a] * qth
             jv[k, JV_B_TH] = sc[b] * qth
-            jv[k, JV_W_TH] = gate * (dF_dth + dF_dq * qth)
-            jv[k, JV_W_W] = -gate * prm[P_KF]
+            jv[k, JV_W_TH] = dw_dth
+            jv[k, JV_W_W] = dw_dom
             jv[k, JV_W_A] = dwdp * ea
             jv[k, JV_W_B] = -dwdp * eb
             ft[I_OMEGA + k] = dwdp * (dpt[a] - dpt[b])
-        else:
-            q, gq = orifice_valve_flow(dp, prm[P_CQ + k])
         _add_flow_derivative(Jc, sc, E, a, b, gq)
         ddp = dpt[a] - dpt[b]
         ft[a] -= sc[a] * gq * ddp
@@ -422,3 +373,37 @@ def jacobian_ring_work(y, E, dE, prm, Jc, jv, ft, sc, pr, dpt):
         Jc[js, ib] -= 1.0 / L
         Jc[js, js] = -R / L
         ft[s] = (dpt[a] - dpt[b]) / L
+
+
+@njit(cache=True, error_model='numpy')
+def jacobian(y, E, dE, prm, J, ft):
+    """The same Jacobian as a dense 22x22 J = ∂f/∂y, and ft = ∂f/∂t, scattered from
+    jacobian_ring (one assembly of the derivatives; the dense form serves the pivoted-LU
+    fallback of the integrator and the tests).
+
+    The sqrt valve law's slope is capped near Δp = 0 (valves.DP_REGULARIZATION_MMHG); the
+    W-method integrator only needs a stable approximation, not the exact Jacobian.
+    """
+    Jc = np.empty((N_RING, N_RING))
+    jv = np.empty((4, 6))
+    jacobian_ring(y, E, dE, prm, Jc, jv, ft)
+    for i in range(N_STATE):
+        for j in range(N_STATE):
+            J[i, j] = 0.0
+    for i in range(N_RING):
+        for j in range(N_RING):
+            J[RING[i], RING[j]] = Jc[i, j]
+    dynamic = prm[P_DYNAMIC] > 0.5
+    for k in range(4):
+        a = VALVE_FROM[k]
+        b = VALVE_TO[k]
+        th = I_THETA + k
+        om = I_OMEGA + k
+        J[a, th] = jv[k, JV_A_TH]
+        J[b, th] = jv[k, JV_B_TH]
+        J[om, th] = jv[k, JV_W_TH]
+        J[om, om] = jv[k, JV_W_W]
+        J[om, a] = jv[k, JV_W_A]
+        J[om, b] = jv[k, JV_W_B]
+        if dynamic:
+            J[th, om] = 1.0          # dθ/dt = ω

@@ -1,14 +1,23 @@
-"""Chamber activation functions (model.md §1.1), compiled with numba.
+"""Chamber activation, the per-beat timing law and the elastances (model.md §1.1), numba.
 
 Elastance of a chamber: E(t) = E_min + (E_max - E_min)·e(t), 0 <= e <= 1, and its pressure is
-p = p0 + E(t)·(V - V0). Each function returns the activation e and its time derivative de/dt
+p = p0 + E(t)·(V - V0). Each activation function returns e and its time derivative de/dt
 (the semi-implicit integrator needs the explicit time dependence of the right-hand side).
+
+The timing law (how the activation durations and the P-wave follow the RR) is one function,
+:func:`activation_durations`, evaluated once per beat by the integrator. A beat's activation
+context is the tuple of scalars ``beat = (t_start, T_vcp, T_vrp, atria_active, onset0, width0,
+onset1, width1)`` [s]: the beat's start, its ventricular durations, whether the atria contract,
+and the previous beat's P-wave (its tail) and this beat's; :func:`elastances` turns it into E(t).
+(Scalars only: a tuple holding an array would cost a reference count at every call.)
 """
 from __future__ import annotations
 
 import math
 
 from numba import njit
+
+from .circulation import P_EMAX, P_EMIN
 
 
 @njit(cache=True, error_model='numpy')
@@ -84,3 +93,27 @@ def atrial_timing(rr_s: float, T_pwb_1s: float, T_pww_1s: float,
     """
     k = (rr_s if rr_timing_s is None else rr_timing_s) ** exponent
     return rr_s - (1.0 - T_pwb_1s) * k, T_pww_1s * k
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def elastances(t, beat, prm, E, dE):
+    """Chamber elastances E (la, lv, ra, rv) [mmHg/ml] and dE/dt at absolute time t [s].
+
+    beat = (t_start, T_vcp, T_vrp, atria_active, onset0, width0, onset1, width1), see the
+    module docstring.
+    """
+    t_start, T_vcp, T_vrp, atria_active, onset0, width0, onset1, width1 = beat
+    ev, dev = ventricular_activation(t - t_start, T_vcp, T_vrp)
+    ea = 0.0
+    dea = 0.0
+    if atria_active:
+        a0, d0 = atrial_activation(t, onset0, width0)
+        a1, d1 = atrial_activation(t, onset1, width1)
+        ea = a0 + a1
+        dea = d0 + d1
+    for i in range(4):
+        act = ev if (i == 1 or i == 3) else ea
+        dact = dev if (i == 1 or i == 3) else dea
+        span = prm[P_EMAX + i] - prm[P_EMIN + i]
+        E[i] = prm[P_EMIN + i] + span * act
+        dE[i] = span * dact

@@ -1,9 +1,10 @@
-"""Fast solution of W x = b, W = I - γh·J, for the K&S Jacobian structure (numba).
+"""Linear solvers for W x = b, W = I - γh·J (numba): the structured one and the dense fallback.
 
-The four 2x2 leaflet blocks (θ, ω) of each valve are eliminated first (a Schur complement that
-only touches the two ring states the valve joins); what remains is a cyclic tridiagonal 14x14
-system in circulation.RING order, factorised without pivoting (fill only in the last row and
-column). If a pivot is tiny the caller falls back to a dense pivoted LU.
+Structured (:func:`factor` / :func:`solve`): the four 2x2 leaflet blocks (θ, ω) of each valve
+are eliminated first (a Schur complement that only touches the two ring states the valve
+joins); what remains is a cyclic tridiagonal 14x14 system in circulation.RING order,
+factorised without pivoting (fill only in the last row and column). If a pivot is tiny the
+caller falls back to the dense pivoted LU (:func:`lu_factor` / :func:`lu_solve`).
 """
 from __future__ import annotations
 
@@ -106,3 +107,57 @@ def solve(Wc, vc, jv, hd, b, x, br):
         xw = (bw + vc[k, VC_HJ] * bt + hd * (jv[k, JV_W_A] * xa + jv[k, JV_W_B] * xb)) / vc[k, VC_D]
         x[I_OMEGA + k] = xw
         x[I_THETA + k] = bt + vc[k, VC_HT] * xw
+
+
+@njit(cache=True, error_model='numpy')
+def lu_factor(A, piv):
+    """Dense in-place LU with partial pivoting (zeros below the pivot are skipped).
+    Returns False if A is singular."""
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        m = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > m:
+                m = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = tmp
+        akk = A[k, k]
+        if akk == 0.0:
+            return False
+        inv = 1.0 / akk
+        for i in range(k + 1, n):
+            aik = A[i, k]
+            if aik != 0.0:
+                l = aik * inv
+                A[i, k] = l
+                for j in range(k + 1, n):
+                    A[i, j] -= l * A[k, j]
+    return True
+
+
+@njit(cache=True, error_model='numpy')
+def lu_solve(A, piv, b):
+    """Solve A x = b in place (b becomes x) with the factors of lu_factor."""
+    n = A.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]

@@ -14,15 +14,13 @@ How each per-beat value is computed (beat n = [t_n, t_n + RR_n), ventricular ons
 * TTI/min = HR · ∫_beat p_lv dt [mmHg·s/min] (whole beat, model.md §10).
 * SW/min = HR · (−∮ p_lv dV_lv) · 1.33322e-4 J/(mmHg·ml) [J/min] (PV-loop area over the beat).
 If no aortic opening is seen in a beat (no ejection) ED falls back to the last mitral closure (or
-V_lv max), ES to V_lv min; the ``ed_fallback``/``es_fallback`` counters of run_beats show it.
+V_lv max), ES to V_lv min; the raw row's ``ed_fallback``/``es_fallback`` columns show it.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
 import numpy as np
-
-from . import integrator as K
 
 METRIC_NAMES = ('beat_index', 't_start_s', 'rr_s', 'heart_rate_bpm', 'p_laed', 'p_lved', 'v_laed',
                 'v_lved', 'v_lves', 'p_sas_mean', 'p_sas_syst', 'p_sas_dias', 'p_pas_mean',
@@ -36,14 +34,14 @@ METRIC_UNITS = {
     'tti_min': 'mmHg s/min', 'sw_min': 'J/min', 'p_sas_sd': 'mmHg', 'p_pas_sd': 'mmHg',
     'p_pvn_sd': 'mmHg'}
 
-# column of the kernel's raw row for every metric except beat_index
-_ROW_COLUMN = {
-    't_start_s': K.M_T_START, 'rr_s': K.M_RR, 'heart_rate_bpm': K.M_HR, 'p_laed': K.M_P_LAED,
-    'p_lved': K.M_P_LVED, 'v_laed': K.M_V_LAED, 'v_lved': K.M_V_LVED, 'v_lves': K.M_V_LVES,
-    'p_sas_mean': K.M_PSAS_MEAN, 'p_sas_syst': K.M_PSAS_SYST, 'p_sas_dias': K.M_PSAS_DIAS,
-    'p_pas_mean': K.M_PPAS_MEAN, 'p_pas_syst': K.M_PPAS_SYST, 'p_pas_dias': K.M_PPAS_DIAS,
-    'p_pvn_mean': K.M_PPVN_MEAN, 'sv': K.M_SV, 'ef': K.M_EF, 'co': K.M_CO, 'tti_min': K.M_TTI,
-    'sw_min': K.M_SW, 'p_sas_sd': K.M_PSAS_SD, 'p_pas_sd': K.M_PPAS_SD, 'p_pvn_sd': K.M_PPVN_SD}
+# The compiled kernel's raw per-beat row, generated here (beat_accumulator takes its column
+# numbers from it): every metric but beat_index in METRIC_NAMES order, then the integrator's
+# diagnostics (accepted and rejected steps; 1.0 if ED / ES had to use the fallback below).
+ROW_DIAGNOSTICS = ('n_steps', 'n_rejected', 'ed_fallback', 'es_fallback')
+ROW_FIELDS = METRIC_NAMES[1:] + ROW_DIAGNOSTICS
+ROW_COLUMN = {name: i for i, name in enumerate(ROW_FIELDS)}
+N_METRIC_ROW = len(ROW_FIELDS)
+_METRIC_COLUMNS = tuple((name, ROW_COLUMN[name]) for name in METRIC_NAMES[1:])
 METRICS_DTYPE = np.dtype([('beat_index', np.int64)] + [(n, np.float64) for n in METRIC_NAMES[1:]])
 
 # the 16 result variables of Table 2 / Table 4 -> (per-beat field, kind)
@@ -94,13 +92,13 @@ def metrics_array(rows: np.ndarray, first_beat_index: int) -> np.ndarray:
     """Kernel raw rows (n, N_METRIC_ROW) -> structured array with METRIC_NAMES fields."""
     out = np.empty(rows.shape[0], dtype=METRICS_DTYPE)
     out['beat_index'] = np.arange(first_beat_index, first_beat_index + rows.shape[0])
-    for name, col in _ROW_COLUMN.items():
+    for name, col in _METRIC_COLUMNS:
         out[name] = rows[:, col]
     return out
 
 
 def beat_metrics_from_row(row: np.ndarray, beat_index: int) -> BeatMetrics:
-    return BeatMetrics(beat_index=int(beat_index), **{n: float(row[c]) for n, c in _ROW_COLUMN.items()})
+    return BeatMetrics(beat_index=int(beat_index), **{n: float(row[c]) for n, c in _METRIC_COLUMNS})
 
 
 def _columns(records) -> dict:

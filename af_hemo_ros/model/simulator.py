@@ -12,7 +12,7 @@ import numpy as np
 
 from . import integrator as K
 from .circulation import N_SIGNAL, N_STATE, compliances, initial_state, pack_parameters, I_PSVN
-from .metrics import METRICS_DTYPE, BeatMetrics, beat_metrics_from_row, metrics_array
+from .metrics import METRICS_DTYPE, N_METRIC_ROW, BeatMetrics, beat_metrics_from_row, metrics_array
 from .parameters import Parameters, default_parameters
 from .rosenbrock import RODAS3, RODAS4
 
@@ -29,8 +29,8 @@ def _coefficient_tuple(method: str):
     c = _COEFFICIENTS.get(method, RODAS3)
     return (np.ascontiguousarray(c['a']), np.ascontiguousarray(c['c']), c['m'].copy(), c['e'].copy(),
             c['alpha'].copy(), c['gamma'].copy(), np.array([c['gamma_diag'], c['elo']]))
-# rodas4 at rtol 1e-3: every per-beat metric within ~0.25 % of a 1e-5 s RK4 reference, ~700x real time
-# (benchmarks/bench_model.py measures both)
+# rodas4 at rtol 1e-3: every per-beat metric within ~0.25 % of a 1e-5 s RK4 reference
+# (benchmarks/bench_model.py measures it, and the real-time factor)
 DEFAULT_RTOL = 1e-3
 # tolerances the entry points accept (`af-hemo study --rtol`, the node's rtol parameter): tighter
 # than 1e-8 only costs time, looser than DEFAULT_RTOL loses the accuracy quoted above
@@ -306,7 +306,7 @@ class Simulator:
 
     def _run(self, rr: np.ndarray, times: np.ndarray, samples: np.ndarray) -> np.ndarray:
         self._apply_pending(convert_state=True)
-        rows = np.zeros((rr.shape[0], K.N_METRIC_ROW))
+        rows = np.zeros((rr.shape[0], N_METRIC_ROW))
         y = self._y.copy()
         pw = self._pw_prev.copy()
         carry = self._carry.copy()

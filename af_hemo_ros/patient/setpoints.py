@@ -18,11 +18,11 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from af_hemo_ros.model.exercise import MET_RANGE, check_met
+from af_hemo_ros.model.exercise import check_met
 from af_hemo_ros.model.simulator import MAX_HEART_RATE_BPM
 
 # Limits on what callers may ask for (validated here so every entry point agrees). The MET
-# range is the model's (MET_RANGE, re-exported for the node's parameter table).
+# range is the model's (model/exercise.py MET_RANGE, check_met).
 RESTING_HR_RANGE_BPM = (30.0, 190.0)      # +60 bpm at 8 METs stays within the model's 250 bpm
 COMMAND_HR_RANGE_BPM = (0.0, MAX_HEART_RATE_BPM)   # (exclusive, inclusive]: the model's HR limit
 MAX_RAMP_S = 3600.0
