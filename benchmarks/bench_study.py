@@ -3,7 +3,9 @@
     .venv/bin/python benchmarks/bench_study.py [--beats 5000] [--jobs 2] [--rtol R] [--repeat 1]
 
 Prints, per repetition, the wall time, the simulated beats per second and the slowest run,
-then the median. The machine may be shared: compare ratios within one invocation.
+then the median. With --jobs 1 the runs happen in this process, and the beats per CPU-second
+printed are the per-core throughput (robust when the machine is shared; wall time is not).
+The machine may be shared: compare ratios within one invocation.
 """
 from __future__ import annotations
 
@@ -28,10 +30,13 @@ def main(argv=None) -> int:
     specs = protocol_specs(args.beats, args.warmup, seed=1, rtol=args.rtol)
     total = sum(s.beats + s.warmup for s in specs)
     walls = []
+    per_core = []
     for k in range(args.repeat):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         results = run_many(specs, args.jobs)
         sim_wall = time.perf_counter() - t0
+        sim_cpu = time.process_time() - c0
         with tempfile.TemporaryDirectory() as tmp:
             write_outputs(__import__('pathlib').Path(tmp), assemble(results), results, {})
         wall = time.perf_counter() - t0
@@ -41,8 +46,14 @@ def main(argv=None) -> int:
               f'tables+figures), {total / sim_wall:.0f} beats/s on {args.jobs} process(es); '
               f'slowest run {slowest.spec.name} {slowest.wall_s:.1f} s; '
               f'sum of run times {sum(r.wall_s for r in results):.1f} s')
+        if args.jobs == 1:
+            per_core.append(total / sim_cpu)
+            print(f'       {sim_cpu:.1f} s CPU in this process -> {total / sim_cpu:.0f} beats per CPU-second '
+                  '(per-core throughput)')
     print(f'median wall time: {statistics.median(walls):.1f} s for 12 runs x ({args.warmup} + {args.beats}) '
           f'beats, rtol={args.rtol if args.rtol is not None else STUDY_RTOL:g}, jobs={args.jobs}')
+    if per_core:
+        print(f'median per-core throughput: {statistics.median(per_core):.0f} beats per CPU-second')
     return 0
 
 
