@@ -138,7 +138,8 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
     beat = the beat's activation context (heart.elastances); carry = last mitral
     closure (found, p_la, p_lv, V_la, V_lv), updated; sample_times must lie in
     [t_start, t_start + rr); samples gets one SIGNAL_NAMES row per sample time.
-    Returns (status, time of failure or end time, step size to carry on with).
+    Returns (status, time of failure or end time). Every beat starts from the same trial step
+    (O_H_INIT), so no step size is carried from one beat to the next.
     """
     t_start = beat[0]
     t_end = t_start + rr
@@ -204,11 +205,11 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
                 n_rej += 1
                 h = rejected_step_size(h_try, en, elo)
                 if h < MIN_STEP_S:
-                    return STATUS_STEP_UNDERFLOW, t, h
+                    return STATUS_STEP_UNDERFLOW, t
                 continue
             h = next_step_size(h, h_try, en, elo, last)
         if not _all_finite(yb):
-            return STATUS_NONFINITE, t + h_try, h
+            return STATUS_NONFINITE, t + h_try
         n_steps += 1
         tb = t + h_try
         elastances(tb, beat, prm, E, dE)
@@ -238,13 +239,13 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
             break
 
     write_metric_row(row, acc, carry, y, pra, t_start, rr, n_steps, n_rej)
-    return STATUS_OK, t, h
+    return STATUS_OK, t
 
 
 @njit(cache=True, error_model='numpy')
 def run_beats_kernel(y, t0, rr, rr_timing, prm, timing, atria_active, pw_prev, carry, sample_times,
-                     samples, metrics, opts, h_state, coef):
-    """Integrate len(rr) consecutive beats from (y, t0); y, pw_prev, carry, h_state updated.
+                     samples, metrics, opts, coef):
+    """Integrate len(rr) consecutive beats from (y, t0); y, pw_prev and carry are updated.
 
     rr_timing[n] = the RR that sets beat n's activation durations (rr itself, or a running mean);
     timing = heart.py's timing vector (heart.activation_durations); pw_prev = (onset, width) of
@@ -259,7 +260,6 @@ def run_beats_kernel(y, t0, rr, rr_timing, prm, timing, atria_active, pw_prev, c
     pw = np.empty(4)
     no_times = np.empty(0)
     no_samples = np.empty((0, N_SIGNAL))
-    method = int(opts[O_METHOD])
     for n in range(rr.shape[0]):
         r = rr[n]
         for i in range(N_STATE):
@@ -273,19 +273,17 @@ def run_beats_kernel(y, t0, rr, rr_timing, prm, timing, atria_active, pw_prev, c
         pw[3] = pw_width
         beat = (t, T_vcp, T_vrp, atria_active, pw[0], pw[1], pw[2], pw[3])
         if n == 0:
-            status, tf, h = integrate_beat(y, r, beat, prm, carry, sample_times, samples,
-                                           metrics[n], opts, coef)
+            status, tf = integrate_beat(y, r, beat, prm, carry, sample_times, samples,
+                                        metrics[n], opts, coef)
         else:
-            status, tf, h = integrate_beat(y, r, beat, prm, carry, no_times, no_samples,
-                                           metrics[n], opts, coef)
+            status, tf = integrate_beat(y, r, beat, prm, carry, no_times, no_samples,
+                                        metrics[n], opts, coef)
         if status != STATUS_OK:
             for i in range(N_STATE):
                 y[i] = y_save[i]
             for i in range(N_CARRY):
                 carry[i] = carry_save[i]
             return status, n, tf
-        if method != METHOD_RK4:
-            h_state[0] = h
         if atria_active:
             pw_prev[0] = pw[2]
             pw_prev[1] = pw[3]

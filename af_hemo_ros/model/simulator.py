@@ -197,7 +197,6 @@ class Simulator:
         self._beat_index = 0
         self._pw_prev = np.array([-1e9, 0.0])
         self._carry = np.zeros(K.N_CARRY)
-        self._h_state = np.array([self._opts[K.O_H_INIT]])
         self._rr_mean = math.nan          # running-mean RR of the timing law (timing_rr)
 
     def reset_to_steady_state(self, rr_s: float | None = None, tol: float = 1e-4,
@@ -310,19 +309,17 @@ class Simulator:
         y = self._y.copy()
         pw = self._pw_prev.copy()
         carry = self._carry.copy()
-        h_state = self._h_state.copy()
         rr_mean_before = self._rr_mean
         rr_t = self._timing_rr(rr)
         status, n_done, t_out = K.run_beats_kernel(y, self._t, rr, rr_t, self._prm, self._timing,
                                                    self._atria_active, pw, carry, times, samples,
-                                                   rows, self._opts, h_state, self._coef)
-        # commit the completed beats (kernel restored y/carry/h to the failed beat's start)
+                                                   rows, self._opts, self._coef)
+        # commit the completed beats (kernel restored y/carry to the failed beat's start)
         t_done = self._t
         for r in rr[:n_done]:
             t_done = t_done + float(r)      # same summation order as the kernel
         self._y = y
         self._carry = carry
-        self._h_state = h_state
         if n_done:
             self._pw_prev = pw
         self._t = t_done
