@@ -13,13 +13,11 @@ import importlib
 import time
 from dataclasses import dataclass, field
 
-import yaml
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from af_hemo_ros.recording.ordered import OrderedRecording
 from af_hemo_ros.ros.conversion import time_msg
-from af_hemo_ros.ros.qos import CLOCK_QOS, DATA_DEPTH
+from af_hemo_ros.ros.qos import CLOCK_QOS, recorded_qos
 from af_hemo_ros.timebase import NS_PER_S
 
 CLOCK_TOPIC = '/clock'
@@ -34,24 +32,6 @@ def message_class(type_name: str):
         return getattr(importlib.import_module(f'{package}.msg'), name)
     except (ValueError, ImportError, AttributeError):
         raise ValueError(f'message type {type_name!r} is not installed') from None
-
-
-def recorded_qos(offered: str) -> QoSProfile:
-    """A publisher QoS from a channel's ``offered_qos_profiles`` (as rosbag2's player adapts
-    it: reliable unless a publisher was best effort; transient_local only if all were)."""
-    try:
-        profiles = [p for p in (yaml.safe_load(offered) or []) if isinstance(p, dict)]
-    except yaml.YAMLError:
-        profiles = []
-    if not profiles:
-        return QoSProfile(depth=DATA_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-    best_effort = any(str(p.get('reliability')) in ('best_effort', '2') for p in profiles)
-    latched = all(str(p.get('durability')) in ('transient_local', '1') for p in profiles)
-    depths = [int(p.get('depth') or 0) for p in profiles]
-    depth = max(depths) if max(depths) > 0 else (1 if latched else DATA_DEPTH)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 @dataclass

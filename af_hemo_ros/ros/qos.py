@@ -7,7 +7,9 @@ tick carries 100 ~/state messages and a catch-up tick up to twice that (node.CAT
 so depth 200 keeps a reliable subscriber lossless. Subscribers need a similar depth (or must
 take messages faster than a tick) when they follow a run far faster than real time: the
 project's own subscribers (recorder, controllers, scenario driver) use SUBSCRIBER_QOS.
+``af-hemo play`` publishes with the profile the bag recorded (:func:`recorded_qos`).
 """
+import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DATA_DEPTH = 200
@@ -34,3 +36,21 @@ SUBSCRIBER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIBER_DE
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=COMMAND_DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+
+
+def recorded_qos(offered: str) -> QoSProfile:
+    """A publisher QoS from a channel's ``offered_qos_profiles`` (as rosbag2's player adapts
+    it: reliable unless a publisher was best effort; transient_local only if all were)."""
+    try:
+        profiles = [p for p in (yaml.safe_load(offered) or []) if isinstance(p, dict)]
+    except yaml.YAMLError:
+        profiles = []
+    if not profiles:
+        return QoSProfile(depth=DATA_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    best_effort = any(str(p.get('reliability')) in ('best_effort', '2') for p in profiles)
+    latched = all(str(p.get('durability')) in ('transient_local', '1') for p in profiles)
+    depths = [int(p.get('depth') or 0) for p in profiles]
+    depth = max(depths) if max(depths) > 0 else (1 if latched else DATA_DEPTH)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
