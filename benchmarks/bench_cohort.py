@@ -111,12 +111,15 @@ def main(argv=None) -> int:
     tasks = paper_tasks(cohort, args.beats, args.warmup, None)
     beats = sum(t['spec'].beats + t['spec'].warmup for t in tasks)
     print(f'workload: {args.patients} patients x 8 runs x ({args.warmup} + {args.beats}) beats = '
-          f'{beats} beats; {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f} at start')
+          f'{beats} beats; {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f} at start',
+          flush=True)
 
     results: dict[str, list[float]] = {}
 
     def record(label: str, engine: Engine) -> None:
-        results.setdefault(label, []).append(timed(engine, tasks))
+        wall = timed(engine, tasks)
+        results.setdefault(label, []).append(wall)
+        print(f'  {label}: {wall:.1f} s (load average {os.getloadavg()[0]:.1f})', flush=True)
 
     for _ in range(args.repeat):
         with Engine(jobs=1) as engine:

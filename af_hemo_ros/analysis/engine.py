@@ -114,6 +114,12 @@ class Engine:
                 self.client = Client(self._cluster)
             else:
                 self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
+                try:   # tasks sent to a cluster without workers would wait forever
+                    self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+                except TimeoutError:
+                    self.close()
+                    raise SchedulerUnreachable(f'the Dask scheduler {self.scheduler} has no workers '
+                                               f'(waited {CONNECT_TIMEOUT_S} s)') from None
         except OSError as exc:
             self.close()
             raise SchedulerUnreachable(f'cannot reach the Dask scheduler {self.scheduler}: {exc}') from None

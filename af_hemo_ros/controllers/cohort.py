@@ -22,7 +22,6 @@ from af_hemo_ros.analysis.runner import (DEFAULT_WARMUP_BEATS, add_solver_argume
 from af_hemo_ros.errors import CliError
 
 DEFAULT_PAPER_BEATS = 1000
-MAX_PATIENTS = 100_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +62,7 @@ def run(args) -> int:
 
 def _make(args) -> int:
     from af_hemo_ros.analysis.cohort.make import make_cohort
-    from af_hemo_ros.analysis.cohort.patients import save_cohort
+    from af_hemo_ros.analysis.cohort.patients import MAX_PATIENTS, save_cohort
     from af_hemo_ros.analysis.cohort.population import load_population
     from af_hemo_ros.analysis.outdir import check_output_file
     from af_hemo_ros.analysis.progress import ProgressBar

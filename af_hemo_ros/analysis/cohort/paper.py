@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from af_hemo_ros.analysis.cohort.patients import Cohort, Patient
+from af_hemo_ros.analysis.cohort.patients import Cohort
 from af_hemo_ros.analysis.runner import RunSpec, run_one
 from af_hemo_ros.analysis.engine import report_progress
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
@@ -111,6 +111,3 @@ def vci_summary(vrows: list[dict]) -> list[dict]:
                         'pct_low': 100.0 * float(np.sum(finite <= vci_mod.RELEVANT_LOW)) / n})
     return out
 
-
-def patient_by_id(cohort: Cohort) -> dict[str, Patient]:
-    return {p.id: p for p in cohort.patients}

@@ -17,7 +17,7 @@ Cohort file (written by ``af-hemo cohort make``, read by ``af-hemo cohort run``)
 
 A patient's model parameters are ``base_parameters`` with each scale factor applied to its
 parameters, so the file alone fixes every patient (a later change of the shipped default set
-does not change an existing cohort). Loading checks everything and raises ValueError with the
+does not change an existing cohort; a parameter the model gains later takes its default). Loading checks everything and raises ValueError with the
 reason: unknown keys, a count that does not match, a factor outside its range, ...
 """
 from __future__ import annotations
@@ -139,9 +139,8 @@ def parse_cohort(data, source: Path | None = None) -> Cohort:
         Parameters.from_dict(base)
     except ValueError as exc:
         raise ValueError(f'cohort: base_parameters: {exc}') from None
-    if set(base) != set(Parameters.__dataclass_fields__):
-        missing = sorted(set(Parameters.__dataclass_fields__) - set(base))
-        raise ValueError(f'cohort: base_parameters lacks {", ".join(missing)}')
+    # A parameter the model gained after the file was written is absent here: it keeps its
+    # dataclass default (new model options default to the behaviour they extend).
     patients_raw = data.get('patients')
     if not isinstance(patients_raw, list):
         raise ValueError('patients must be a list')

@@ -171,8 +171,9 @@ def _parse_factor(name: str, d) -> Factor:
         params = d.get('parameters')
         if not isinstance(params, list) or not params or not all(isinstance(p, str) for p in params):
             raise ValueError(f'{where}: a scale needs parameters: [name, ...]')
+        from dataclasses import fields
         from af_hemo_ros.model import Parameters
-        known = {f for f in Parameters.__dataclass_fields__ if f != 'valve_model'}
+        known = {f.name for f in fields(Parameters) if not isinstance(f.default, str)}   # numbers
         unknown = [p for p in params if p not in known]
         if unknown:
             raise ValueError(f'{where}: unknown model parameter(s) {", ".join(unknown)}')
