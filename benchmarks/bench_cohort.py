@@ -7,7 +7,9 @@ Workload: the paper protocol (8 AF runs) for every patient of a cohort drawn wit
 ``af-hemo cohort run`` runs it (analysis/cohort/paper.py), without the journal. Beats counted
 = warm-up + kept beats of every run (each run's steady-state search is in the time, not in
 the count). Every configuration runs the same tasks on workers that are already started and
-warm (numba kernels loaded), so cluster start-up is not in the figures:
+warm (numba kernels loaded), so cluster start-up is not in the figures. Besides wall time it
+prints the share of worker time spent in tasks (the engine's own efficiency) and beats per
+CPU-second of the tasks (per-core speed, unaffected by other jobs on a shared machine):
 
 1. ``inline``: one process, no Dask (``--jobs 1``): beats/s of one core;
 2. an embedded LocalCluster with 1, 2, ... workers (``--workers``): speed-up and parallel
@@ -46,14 +48,22 @@ def _warm(_=None) -> int:
     return os.getpid()
 
 
-def timed(engine: Engine, tasks: list[dict]) -> float:
+def _measured_task(task: dict) -> tuple[float, float]:
+    """Run one task; (its wall time, its CPU time) in the worker [s]."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    run_paper_task(task)
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def timed(engine: Engine, tasks: list[dict]) -> tuple[float, float, float]:
+    """(wall time of the whole map, sum of the tasks' wall times, sum of their CPU times) [s]."""
     if engine.client is not None:
         engine.client.run(_warm)
     else:
         _warm()
     t0 = time.perf_counter()
-    engine.map(run_paper_task, tasks, weights=[t['spec'].beats + t['spec'].warmup for t in tasks])
-    return time.perf_counter() - t0
+    per_task = engine.map(_measured_task, tasks, weights=[t['spec'].beats + t['spec'].warmup for t in tasks])
+    return time.perf_counter() - t0, sum(w for w, _ in per_task), sum(c for _, c in per_task)
 
 
 def external_cluster(n_workers: int, directory: Path):
@@ -117,9 +127,10 @@ def main(argv=None) -> int:
     results: dict[str, list[float]] = {}
 
     def record(label: str, engine: Engine) -> None:
-        wall = timed(engine, tasks)
-        results.setdefault(label, []).append(wall)
-        print(f'  {label}: {wall:.1f} s (load average {os.getloadavg()[0]:.1f})', flush=True)
+        wall, busy, cpu = timed(engine, tasks)
+        results.setdefault(label, []).append((wall, busy, cpu))
+        print(f'  {label}: {wall:.1f} s wall, tasks {busy:.1f} s wall / {cpu:.1f} s CPU '
+              f'(load average {os.getloadavg()[0]:.1f})', flush=True)
 
     for _ in range(args.repeat):
         with Engine(jobs=1) as engine:
@@ -140,17 +151,23 @@ def main(argv=None) -> int:
                 finally:
                     stop(procs)
 
-    base = statistics.median(results.get('LocalCluster, 1 worker(s)', [float('nan')]))
-    print(f'{"configuration":<38} {"wall [s]":>9} {"beats/s":>9} {"beats/s/worker":>15} {"speed-up":>9} '
-          f'{"efficiency":>11}')
-    for label, walls in results.items():
-        wall = statistics.median(walls)
+    median = lambda xs: statistics.median(xs)
+    base = median([w for w, _, _ in results.get('LocalCluster, 1 worker(s)', [(float('nan'),) * 3])])
+    print(f'{"configuration":<36} {"wall [s]":>8} {"beats/s":>8} {"speed-up":>8} {"efficiency":>10} '
+          f'{"busy":>6} {"beats/CPU-s":>11}')
+    for label, runs in results.items():
+        wall = median([w for w, _, _ in runs])
+        busy = median([b / w for w, b, _ in runs])
+        cpu = median([c for _, _, c in runs])
         n = 1 if label.startswith('inline') else int(label.split(',')[-1].split()[0]) \
             if label.startswith('LocalCluster') else int(label.split('+ ')[1].split()[0])
         speedup = base / wall
-        print(f'{label:<38} {wall:9.1f} {beats / wall:9.0f} {beats / wall / n:15.0f} {speedup:9.2f} '
-              f'{100 * speedup / n:10.0f}%')
-    print(f'(median of {args.repeat}; speed-up and efficiency against the 1-worker LocalCluster; '
+        print(f'{label:<36} {wall:8.1f} {beats / wall:8.0f} {speedup:8.2f} {100 * speedup / n:9.0f}% '
+              f'{100 * busy / n:5.0f}% {beats / cpu:11.0f}')
+    print(f'(median of {args.repeat}; speed-up and efficiency = (T_1 / T_n) / n against the 1-worker '
+          'LocalCluster; busy = share of the n workers\' time spent inside tasks (what the engine '
+          'controls: dispatch gaps and stragglers lower it); beats/CPU-s = beats per second of CPU '
+          'the tasks got, i.e. per core, independent of other jobs on the machine; '
           f'load average {os.getloadavg()[0]:.1f} at the end)')
     return 0
 
