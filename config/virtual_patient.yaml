@@ -17,6 +17,9 @@
     heart_rate_command_timeout_s: 5.0  # sim seconds without ~/heart_rate_command before the exercise rule returns
     record: false                      # record ~/state, ~/beat, ~/events, ~/info from the start
     recording_dir: ./recordings        # where bags go
+    max_bag_duration_s: 0.0            # split recordings every S sim seconds (0: one file)
+    max_bag_size_mb: 0.0               # ... or every MiB of data (0: one file)
+    flush_interval_s: 1.0              # flush + fsync recordings at least this often (wall s), 0.01..60
     console: false                     # one summary line per beat on stdout
     rtol: 0.001                        # integrator relative tolerance, read-only, 1e-8..1e-3 (study: 0.0003)
     parameters_file: ''                # model parameter YAML ('' = shipped calibrated resting set)
