@@ -15,10 +15,11 @@ from rclpy.parameter import Parameter
 
 import rclpy
 from af_hemo_ros import cli
+from af_hemo_ros.ros.client import PatientClient
 from af_hemo_ros.ros.node import VirtualPatientNode
 from ros_helpers import managed_process
 
-_counter = iter(range(1000))
+BED = ('--patient', '/bed/virtual_patient')    # the full name: no discovery window to wait
 
 
 class SpunPatients:
@@ -51,7 +52,8 @@ class SpunPatients:
         self._thread.join(timeout=10)
         for node in self.nodes:
             self.executor.remove_node(node)
-            node.close()
+            if hasattr(node, 'close'):
+                node.close()
             node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
@@ -96,11 +98,11 @@ def test_list_and_info_show_the_running_patient(bed, capsys):
 
 
 def test_set_met_with_ramp_and_a_refusal(bed, capsys):
-    status, out, _ = af_hemo(capsys, 'set', 'met', '4', '--ramp', '30')
+    status, out, _ = af_hemo(capsys, 'set', 'met', '4', '--ramp', '30', *BED)
     assert status == 0, out
     assert 'over 30 s' in out and '-> 4' in out
     assert bed.get_parameter('met').value == 4.0
-    status, out, err = af_hemo(capsys, 'set', 'met', '-3')
+    status, out, err = af_hemo(capsys, 'set', 'met', '-3', *BED)
     assert status == 2 and out == ''
     assert err.count('\n') == 1 and 'refused' in err and 'met' in err.lower()
     assert bed.get_parameter('met').value == 4.0       # unchanged
@@ -110,18 +112,18 @@ def test_set_hr_hold_rhythm_param_and_reset(bed, capsys):
     status, out, _ = af_hemo(capsys, 'set', 'hr', '100', '--hold', '--patient', '/bed/virtual_patient')
     assert status == 0 and 'held whatever the MET' in out
     assert bed.get_parameter('resting_heart_rate_bpm').value == 100.0
-    status, out, _ = af_hemo(capsys, 'set', 'rhythm', 'sinus')
+    status, out, _ = af_hemo(capsys, 'set', 'rhythm', 'sinus', *BED)
     assert status == 0 and "rhythm = 'sinus'" in out
     assert bed.get_parameter('rhythm').value == 'sinus'
-    status, _, err = af_hemo(capsys, 'set', 'rhythm', 'flutter')
+    status, _, err = af_hemo(capsys, 'set', 'rhythm', 'flutter', *BED)
     assert status == 2 and 'refused' in err and 'flutter' in err and err.count('\n') == 1
-    status, out, _ = af_hemo(capsys, 'set', 'param', 'seed', '3')
+    status, out, _ = af_hemo(capsys, 'set', 'param', 'seed', '3', *BED)
     assert status == 0 and bed.get_parameter('seed').value == 3
-    status, out, _ = af_hemo(capsys, 'reset')
+    status, out, _ = af_hemo(capsys, 'reset', *BED)
     assert status == 0 and 'reset at the next beat' in out
     assert bed.get_parameter('met').value == 1.0
     assert bed.get_parameter('resting_heart_rate_bpm').value == 70.0
-    af_hemo(capsys, 'set', 'rhythm', 'af')
+    af_hemo(capsys, 'set', 'rhythm', 'af', *BED)
 
 
 def test_record_start_and_stop_in_the_node(bed, capsys):
@@ -129,14 +131,14 @@ def test_record_start_and_stop_in_the_node(bed, capsys):
     assert status == 0 and 'recording to' in out
     path = bed.recording_path
     assert path.endswith('walk1') and os.path.isdir(path)
-    status, _, err = af_hemo(capsys, 'record', 'start', 'walk2')
+    status, _, err = af_hemo(capsys, 'record', 'start', 'walk2', *BED)
     assert status == 2 and 'already recording' in err
-    status, out, _ = af_hemo(capsys, 'record', 'stop')
+    status, out, _ = af_hemo(capsys, 'record', 'stop', *BED)
     assert status == 0 and 'recording finished' in out
     assert os.path.isfile(os.path.join(path, 'metadata.yaml'))
-    status, _, err = af_hemo(capsys, 'record', 'stop')
+    status, _, err = af_hemo(capsys, 'record', 'stop', *BED)
     assert status == 2 and 'not recording' in err
-    status, _, err = af_hemo(capsys, 'record', 'start', '../escape')
+    status, _, err = af_hemo(capsys, 'record', 'start', '../escape', *BED)
     assert status == 2 and 'invalid recording name' in err
 
 
@@ -145,14 +147,14 @@ def test_echo_beat_once_and_csv(bed, capsys):
     assert status == 0
     lines = out.splitlines()
     assert len(lines) == 1 and ' HR ' in lines[0] and 'BP ' in lines[0]
-    status, out, _ = af_hemo(capsys, 'echo', 'beat', '--csv', '--count', '2')
+    status, out, _ = af_hemo(capsys, 'echo', 'beat', '--csv', '--count', '2', *BED)
     rows = out.splitlines()
     assert status == 0 and len(rows) == 3
     header = rows[0].split(',')
     assert header[:2] == ['header.stamp.sec', 'header.stamp.nanosec'] and 'heart_rate_bpm' in header
     first, second = (dict(zip(header, r.split(','))) for r in rows[1:])
     assert int(second['beat_index']) == int(first['beat_index']) + 1
-    status, out, _ = af_hemo(capsys, 'echo', 'state', '--yaml', '--once')
+    status, out, _ = af_hemo(capsys, 'echo', 'state', '--yaml', '--once', *BED)
     assert status == 0 and out.rstrip().endswith('---') and '\np_lv: ' in out
 
 
@@ -162,11 +164,11 @@ def test_echo_events_waits_for_a_change(bed, capsys):
         publisher = bed._pub_events
         base = publisher.get_subscription_count()
         assert wait_for(lambda: publisher.get_subscription_count() > base, 20)
-        assert af_hemo(capsys, 'set', 'met', '2')[0] == 0
+        assert af_hemo(capsys, 'set', 'met', '2', *BED)[0] == 0
         out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert '[met] MET' in out and out.count('\n') == 1
-    af_hemo(capsys, 'set', 'met', '1')
+    af_hemo(capsys, 'set', 'met', '1', *BED)
 
 
 def test_unknown_patient_is_one_line_and_exit_2(bed, capsys):
@@ -182,7 +184,12 @@ def test_two_patients_need_patient_and_it_picks_one(capsys):
     try:
         a = spun.add('/ward1')
         b = spun.add('/ward2')
-        status, _, err = af_hemo(capsys, 'reset')
+        # a brand-new participant can be discovered later than an old one: wait until the
+        # new patients are visible on the domain (as they would be had they run for a while)
+        with PatientClient('probe') as probe:
+            assert probe.spin_until(lambda: {'/ward1/virtual_patient', '/ward2/virtual_patient'}
+                                    <= set(probe.patients()), 20)
+        status, out, err = af_hemo(capsys, 'reset')
         # /bed (the module fixture) may be running too: either way more than one patient
         assert status == 2 and 'pick one with --patient' in err and '/ward1/virtual_patient' in err
         status, out, _ = af_hemo(capsys, 'set', 'met', '3', '--patient', 'ward2')
@@ -221,3 +228,19 @@ def test_af_hemo_record_without_a_verb_is_the_standalone_recorder(bed, tmp_path,
     with pytest.raises(SystemExit) as stopped:          # argparse: not a verb
         cli.main(['record', 'walk3'])
     assert stopped.value.code == 2 and "invalid choice: 'walk3'" in capsys.readouterr().err
+
+
+def test_a_service_client_alone_is_not_a_patient(bed, capsys):
+    """A dashboard (or anyone) holding a set_exercise client for a patient that is gone must
+    not make that patient appear."""
+    from af_hemo_msgs.srv import SetExercise
+    spun = SpunPatients()
+    try:
+        holder = rclpy.create_node('client_holder', context=spun.context)
+        holder.create_client(SetExercise, '/gone/virtual_patient/set_exercise')
+        spun.executor.add_node(holder)
+        spun.nodes.append(holder)
+        status, out, _ = af_hemo(capsys, 'list')
+        assert status == 0 and '/gone/virtual_patient' not in out and '/bed/virtual_patient' in out
+    finally:
+        spun.close()

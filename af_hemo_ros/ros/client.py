@@ -6,7 +6,7 @@ one executor and one node; every wait is a spin until a condition, bounded by a 
 
 A *patient* is identified by its fully qualified node name (``/virtual_patient``,
 ``/bed1/virtual_patient``): the graph is searched for ``<name>/set_exercise`` services of type
-``af_hemo_msgs/srv/SetExercise``. ``resolve()`` accepts the full name, its namespace
+``af_hemo_msgs/srv/SetExercise`` that have a server. ``resolve()`` accepts the full name, its namespace
 (``/bed1``, ``bed1``) or the bare node name, and picks the only patient when none is given.
 Failures raise :class:`~af_hemo_ros.errors.CliError` (one line; the CLI exits 2).
 """
@@ -30,8 +30,13 @@ from af_hemo_ros.ros.qos import DATA_QOS, LATCHED_QOS
 PATIENT_SERVICE = 'set_exercise'
 PATIENT_SERVICE_TYPE = 'af_hemo_msgs/srv/SetExercise'
 DEFAULT_TIMEOUT_S = 5.0
-# After the first patient shows up, keep listening this long for others (DDS discovery of a
-# second process can trail the first by a few hundred ms).
+# A fresh DDS participant does not learn every other participant's endpoints at once: when an
+# endpoint announcement is missed it comes again with Fast DDS's discovery heartbeat, ~3 s later
+# (measured: patients of three processes seen after 0.01-0.07 s, or after 2.9-3.0 s). So
+# "the only patient" and `list` are decided only after this long (or the --timeout, if shorter);
+# with --patient NAME a verb goes on as soon as that patient is seen.
+DISCOVERY_WINDOW_S = 3.5
+# ... and after the first patient shows up, at least this long more for the others.
 DISCOVERY_SETTLE_S = 0.5
 
 
@@ -98,20 +103,26 @@ class PatientClient:
 
     # ---- discovery -----------------------------------------------------------------------------
     def patients(self) -> list[str]:
-        """Fully qualified names of the patients the graph knows now."""
+        """Fully qualified names of the patients the graph knows now (a service that only has
+        clients left — e.g. a dashboard still holding one for a patient that stopped — is none)."""
         suffix = '/' + PATIENT_SERVICE
         return sorted(name[:-len(suffix)] for name, types in self.node.get_service_names_and_types()
-                      if name.endswith(suffix) and PATIENT_SERVICE_TYPE in types)
+                      if name.endswith(suffix) and PATIENT_SERVICE_TYPE in types
+                      and self.node.count_services(name) > 0)
 
     def discover(self, wanted: str | None = None) -> list[str]:
-        """Patients on the domain: wait (up to the timeout) for a first one — for ``wanted``
-        when given — then briefly for the others."""
-        def found():
-            names = self.patients()
-            return bool(match_patients(names, wanted) if wanted else names)
-        if self.spin_until(found, self.timeout_s):
-            settle_end = time.monotonic() + DISCOVERY_SETTLE_S
-            self.spin_until(lambda: time.monotonic() >= settle_end)
+        """Patients on the domain. ``wanted`` given as a full name: as soon as it shows up.
+        Otherwise (none, or a namespace / node name that could match several): wait (up to the
+        timeout) for a first match, then until DISCOVERY_WINDOW_S after the start and
+        DISCOVERY_SETTLE_S after the first, so that no patient is missed."""
+        start = time.monotonic()
+        matches = (lambda: match_patients(self.patients(), wanted)) if wanted else self.patients
+        if not self.spin_until(lambda: bool(matches()), self.timeout_s):
+            return self.patients()
+        if wanted and normalize_name(wanted) in self.patients():
+            return self.patients()          # the full name: unambiguous
+        end = max(time.monotonic() + DISCOVERY_SETTLE_S, start + min(DISCOVERY_WINDOW_S, self.timeout_s))
+        self.spin_until(lambda: time.monotonic() >= end)
         return self.patients()
 
     def resolve(self, wanted: str | None) -> str:
