@@ -107,14 +107,16 @@ def _dependencies(text: bytes, type_name: str, idl: bool) -> list[bytes]:
     return sorted(deps)  # std::set<std::string> order = bytewise order
 
 
-def _full_text(root: str, idl: bool) -> bytes:
+def _full_text(root: str, idl: bool, root_text: bytes | None = None) -> bytes:
+    """``root``'s text (read from its file, or ``root_text``) with its dependencies appended."""
     extension, tag = ('.idl', b'IDL: ') if idl else ('.msg', b'MSG: ')
     seen: set[bytes] = set()
 
-    def append_recursive(type_name: str, depth: int) -> bytes:
+    def append_recursive(type_name: str, depth: int, text: bytes | None = None) -> bytes:
         if depth <= 0:
             raise RecursionError(f'message definition of {root} nests deeper than {MAX_RECURSION_DEPTH}')
-        text = _read_definition_file(type_name, extension)
+        if text is None:
+            text = _read_definition_file(type_name, extension)
         result = text
         for dep in _dependencies(text, type_name, idl):
             if dep not in seen:
@@ -122,7 +124,7 @@ def _full_text(root: str, idl: bool) -> bytes:
                 result += b'\n' + DELIMITER + tag + dep + b'\n' + append_recursive(dep.decode(), depth - 1)
         return result
 
-    return append_recursive(root, MAX_RECURSION_DEPTH)
+    return append_recursive(root, MAX_RECURSION_DEPTH, root_text)
 
 
 @functools.lru_cache(maxsize=None)
@@ -173,3 +175,38 @@ def type_name_of(msg_type) -> str:
     if len(module_parts) < 2 or module_parts[1] != 'msg':
         raise ValueError(f'{cls!r} is not a ROS 2 message class')
     return f'{module_parts[0]}/msg/{cls.__name__}'
+
+
+SERVICE_TYPENAME = re.compile(r'^([a-zA-Z0-9_]+)/(?:srv/)?([a-zA-Z0-9_]+)$')
+SERVICE_SEPARATOR = re.compile(rb'^---[ \t]*\r?$', re.MULTILINE)
+
+
+@functools.lru_cache(maxsize=None)
+def service_definitions(type_name: str) -> tuple[MessageDefinition, MessageDefinition]:
+    """Request and response definitions of a service ``pkg/srv/Type`` (``ros2msg``).
+
+    The ``.srv`` text is split at its ``---`` line; each half is expanded with its dependencies
+    exactly like a message (``message_definition``), under the names ``pkg/srv/Type_Request``
+    and ``pkg/srv/Type_Response`` (what rosidl generates and foxglove_bridge advertises).
+    Raises DefinitionNotFoundError when there is no ``.srv`` file, ValueError for a bad name.
+    """
+    match = SERVICE_TYPENAME.match(type_name)
+    if match is None:
+        raise ValueError(f'service type name not understood: {type_name!r} (expected pkg/srv/Type)')
+    package, name = match.groups()
+    path = os.path.join(package_share_directory(package), 'srv', name + '.srv')
+    try:
+        with open(path, 'rb') as f:
+            text = f.read()
+    except OSError as exc:
+        raise DefinitionNotFoundError(f'no .srv file for {type_name} at {path}') from exc
+    parts = SERVICE_SEPARATOR.split(text, maxsplit=1)
+    if len(parts) != 2:
+        raise ValueError(f'{path}: no "---" line between request and response')
+    request, response = parts[0], parts[1].lstrip(b'\r\n')
+    out = []
+    for suffix, part in (('Request', request), ('Response', response)):
+        # dependencies written without a package resolve in `package` (a pseudo msg name does it)
+        data = _full_text(f'{package}/msg/{name}_{suffix}', idl=False, root_text=part)
+        out.append(MessageDefinition(f'{package}/srv/{name}_{suffix}', ENCODING_MSG, data))
+    return out[0], out[1]
