@@ -2,6 +2,7 @@
 #   make run    - set up if needed, then run the main job
 #   make test   - set up if needed, then run the whole test suite
 #   make setup  - only the set-up: .venv with pinned deps, af_hemo_msgs built into it, this package
+#   make setup-test - also what only the tests need: Debian's chromium (the monitor page's browser test)
 # Re-running is fast: every step is guarded by a stamp file that depends on its inputs.
 
 PYTHON ?= python3
@@ -10,7 +11,7 @@ PY     := $(VENV)/bin/python
 BUILD  := build
 MSG_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv) msg_defs/CMakeLists.txt msg_defs/package.xml
 
-.PHONY: setup run test lock clean benchmark
+.PHONY: setup setup-test run test lock clean benchmark
 .DEFAULT_GOAL := run
 
 setup: $(VENV)/.stamp-package
@@ -39,8 +40,18 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg package.xml
 run: setup
 	$(VENV)/bin/af-hemo run
 
-test: setup
+test: setup-test
 	$(PY) -m pytest
+
+# playwright cannot download its browsers here: the page test drives Debian's chromium by path.
+# Skipped when a chromium is already installed; apt needs root (or sudo).
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+setup-test: setup
+	@command -v chromium >/dev/null || { \
+	  echo "installing Debian's chromium for the browser test (apt)"; \
+	  $(SUDO) apt-get update -qq && \
+	  $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	      chromium fonts-dejavu-core >/dev/null; }
 
 benchmark: setup
 	$(PY) benchmarks/bench_model.py

@@ -2,32 +2,9 @@
 from __future__ import annotations
 
 import contextlib
-import selectors
-import time
 
+from af_hemo_ros.ros.dashboards import BRIDGE_READY, MONITOR_READY, wait_for_line
 from ros_helpers import managed_process
-
-BRIDGE_READY = 'af-hemo bridge: Foxglove WebSocket server on '
-MONITOR_READY = 'af-hemo monitor: bedside monitor on '
-
-
-def wait_for_line(proc, prefix: str, timeout_s: float = 60.0) -> str:
-    """The first stdout line of ``proc`` that starts with ``prefix`` (rest of it returned)."""
-    deadline = time.monotonic() + timeout_s
-    seen = []
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        while time.monotonic() < deadline:
-            if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
-                continue
-            line = proc.stdout.readline()
-            if not line:
-                raise RuntimeError(f'{proc.args[0]} exited ({proc.wait()}) before printing {prefix!r}; '
-                                   f'stdout {seen}, stderr {proc.stderr.read()[-2000:]}')
-            seen.append(line)
-            if line.startswith(prefix):
-                return line[len(prefix):].strip()
-    raise TimeoutError(f'no {prefix!r} line from {proc.args[0]} within {timeout_s:g} s: {seen}')
 
 
 @contextlib.contextmanager

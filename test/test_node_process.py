@@ -48,7 +48,7 @@ def test_virtual_patient_takes_ros_args_and_stops_cleanly_on_ctrl_c(ros, tmp_pat
 
 def test_af_hemo_run_prints_a_live_summary_and_exits_zero(ros):
     config = Path(__file__).resolve().parents[1] / 'config' / 'virtual_patient.yaml'
-    with managed_process(['af-hemo', 'run', '--rtf', '10', '--hr', '80', '--seed', '2',
+    with managed_process(['af-hemo', 'run', '--no-dashboards', '--rtf', '10', '--hr', '80', '--seed', '2',
                           '--ros-args', '--params-file', str(config), '-r', '__ns:=/patient2']) as proc:
         beats = ros.subscribe(BeatMetrics, '/patient2/virtual_patient/beat')
         assert ros.spin_until(lambda: len(beats) >= 3 or proc.poll() is not None, 60)

@@ -38,7 +38,7 @@ from af_hemo_msgs.srv import SetExercise, SetHeartRate, StartRecording
 from af_hemo_ros.model import (Simulator, default_parameters, exercise_heart_rate,
                                load_parameters)
 from af_hemo_ros.patient.rhythm import RHYTHM_KINDS
-from af_hemo_ros.ros import conversion
+from af_hemo_ros.ros import conversion, dashboards
 from af_hemo_ros.ros.bag_hook import RecordingHook
 from af_hemo_ros.ros.console import ConsoleSummary, banner_text
 from af_hemo_ros.ros.node_parameters import (EFFECTS, PARAMETERS, SPECS, check_together,
@@ -587,6 +587,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``af-hemo run`` options."""
     _add_patient_arguments(parser)
     parser.add_argument('--quiet', action='store_true', help='no per-beat summary line')
+    dashboards.add_arguments(parser)
 
 
 def _overrides(args: argparse.Namespace, console: bool) -> list[Parameter]:
@@ -644,7 +645,8 @@ def run(args: argparse.Namespace) -> int:
     if args.ros_args is not None:
         ros_argv += ['--ros-args', *args.ros_args]
     console = ConsoleSummary(beats=not args.quiet, events=not args.quiet)
-    return _spin(ros_argv, _overrides(args, console=not args.quiet), console)
+    with dashboards.started(args):      # Foxglove server + monitor page, addresses printed first
+        return _spin(ros_argv, _overrides(args, console=not args.quiet), console)
 
 
 def main(argv: list[str] | None = None) -> int:
