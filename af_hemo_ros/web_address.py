@@ -23,15 +23,16 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def check_bind_address(host: str, port: int, what: str = 'port') -> None:
-    """CliError for a port outside 0..65535 or a host that is no address of this machine."""
+def check_bind_address(host: str, port: int, what: str = 'port', warn: bool = True) -> None:
+    """CliError for a port outside 0..65535 or a host name that does not resolve; a warning on
+    stderr (``warn``) when the address is not loopback."""
     if not 0 <= port <= 65535:
         raise CliError(f'--{what} must be in [0, 65535], got {port}')
     try:
         socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
     except socket.gaierror as exc:
         raise CliError(f'--host {host!r} is not a usable address: {exc.strerror}') from None
-    if not is_loopback(host):
+    if warn and not is_loopback(host):
         print(f'warning: listening on {host}: anyone who can reach this machine can watch and '
               'steer the patients (no authentication)', file=sys.stderr)
 

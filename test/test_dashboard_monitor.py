@@ -119,3 +119,47 @@ def test_met_change_on_the_page_reaches_the_node_and_a_refusal_shows_why(page, s
                            timeout=10000)
     assert page.locator('#met').text_content() == '4.0'       # the refusal changed nothing
     assert SPECS['met'].check(20.0)                              # (20 really is out of range)
+
+
+def test_page_cdr_codec_agrees_with_rclpy(page):
+    """cdr.js decodes what rclpy serialises (arrays, strings, nested Time) and encodes what
+    rclpy reads back as the same message, from the same schema text the server advertises."""
+    import base64
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from af_hemo_msgs.msg import PatientInfo, WaveformChunk
+    from af_hemo_msgs.srv import SetHeartRate
+    from af_hemo_ros.recording.schema import message_definition, service_definitions
+    from builtin_interfaces.msg import Time
+
+    cases = [
+        (WaveformChunk(sample_rate_hz=500.0, first_sample_index=2**40 + 3, p_lv=[1.5, -2.25, 3e3],
+                       v_lv=[120.0], theta_mi=[]), message_definition('af_hemo_msgs/msg/WaveformChunk')),
+        (PatientInfo(model_name='Korakianitis-Shi', seed=7, epoch=Time(sec=1_700_000_000, nanosec=5),
+                     signal_names=['p_lv', 'v_lv', ''], parameter_values=[0.1, 0.2],
+                     parameters_yaml='a: 1\nb: "µ"'), message_definition('af_hemo_msgs/msg/PatientInfo')),
+        (SetHeartRate.Request(heart_rate_bpm=80.0, ramp_s=2.5, hold=True),
+         service_definitions('af_hemo_msgs/srv/SetHeartRate')[0]),
+    ]
+    for msg, definition in cases:
+        payload = serialize_message(msg)
+        decoded, again = page.evaluate("""async ([name, schema, b64]) => {
+            const m = await import('/cdr.js');
+            const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+            const defs = m.parseDefinitions(name, schema);
+            const obj = new m.CdrReader(defs).read(bytes);
+            const out = new m.CdrWriter(defs).write(obj);
+            return [obj, btoa(String.fromCharCode(...out))];
+        }""", [definition.name, definition.data.decode(), base64.b64encode(payload).decode()])
+        # (padding bytes differ: Fast-CDR leaves them uninitialised)
+        assert deserialize_message(base64.b64decode(again), type(msg)) == msg, definition.name
+        for field in msg.get_fields_and_field_types():
+            value = getattr(msg, field)
+            if hasattr(value, 'sec'):
+                assert decoded[field] == {'sec': value.sec, 'nanosec': value.nanosec}
+            elif hasattr(value, 'stamp'):
+                continue
+            else:
+                expected = list(value) if not isinstance(value, (str, float, int, bool)) else value
+                assert decoded[field] == expected, (definition.name, field)

@@ -106,8 +106,8 @@ def started(args: argparse.Namespace):
     if getattr(args, 'no_dashboards', True):
         yield None
         return
-    check_bind_address(args.host, args.bridge_port, 'bridge-port')
-    check_bind_address(args.host, args.monitor_port, 'monitor-port')
+    check_bind_address(args.host, args.bridge_port, 'bridge-port', warn=False)   # the servers warn
+    check_bind_address(args.host, args.monitor_port, 'monitor-port', warn=False)
     procs = []
 
     def ready(proc, prefix, what, flag) -> str:
