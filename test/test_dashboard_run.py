@@ -23,7 +23,7 @@ def test_run_prints_both_addresses_first_and_serves_the_patient():
         second = proc.stdout.readline()                      # the very next line
         assert second.startswith(MONITOR_LINE), second
         page_url = second[len(MONITOR_LINE):].strip()
-        drain(proc)
+        output = drain(proc)
         assert ws_url.startswith('ws://127.0.0.1:') and page_url.startswith('http://127.0.0.1:')
         with urllib.request.urlopen(page_url + '/config.json') as r:
             assert r.read().decode().endswith(f'"bridge_port": {ws_url.rsplit(":", 1)[1]}}}')
@@ -33,7 +33,10 @@ def test_run_prints_both_addresses_first_and_serves_the_patient():
                 await client.wait_for_topics(['/runbed/virtual_patient/state'])
                 sub = await client.subscribe('/runbed/virtual_patient/state')
                 return (await client.next_matching(sub, lambda m: True, timeout_s=60)).data
-        assert asyncio.run(one_state()).t_sim_s >= 0.0
+        try:
+            assert asyncio.run(one_state()).t_sim_s >= 0.0
+        except TimeoutError as exc:
+            raise AssertionError(f'{exc}; af-hemo run printed: {"".join(output)[-3000:]}') from None
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
     # the servers went with the node

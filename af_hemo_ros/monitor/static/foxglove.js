@@ -43,6 +43,7 @@ export class FoxgloveConnection {
         this.handlers.onChannels?.(); break;
       case 'unadvertise':
         for (const id of msg.channelIds) this.channels.delete(id);
+        for (const [subId, sub] of this.subscriptions) if (msg.channelIds.includes(sub.channelId)) this.subscriptions.delete(subId);
         this.handlers.onChannels?.(); break;
       case 'advertiseServices':
         for (const s of msg.services) this.services.set(s.name, s);
@@ -92,10 +93,12 @@ export class FoxgloveConnection {
     const ch = this.channelByTopic(topic);
     if (!ch || ch.encoding !== 'cdr') return null;
     const id = this.nextId++;
-    this.subscriptions.set(id, { reader: new CdrReader(parseDefinitions(ch.schemaName, ch.schema)), callback });
+    this.subscriptions.set(id, { channelId: ch.id, reader: new CdrReader(parseDefinitions(ch.schemaName, ch.schema)), callback });
     this.send({ op: 'subscribe', subscriptions: [{ id, channelId: ch.id }] });
     return id;
   }
+
+  isSubscribed(id) { return this.subscriptions.has(id); }
 
   unsubscribe(id) {
     if (!this.subscriptions.delete(id)) return;

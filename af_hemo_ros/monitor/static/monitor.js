@@ -49,8 +49,8 @@ function onChannels() {
   const preferred = list.includes('/virtual_patient') ? '/virtual_patient' : (list[0] ?? null);
   if (!list.includes(view.patient) || (!view.userChose && view.patient !== preferred)) {
     choose(preferred);
-  } else if (view.subs.includes(null)) {
-    choose(view.patient);       // a topic was not advertised yet when we first tried
+  } else if (view.subs.some((id) => id === null || !view.conn.isSubscribed(id))) {
+    choose(view.patient);       // a topic was not advertised yet, or was re-advertised
   }
   select.value = view.patient ?? '';
 }

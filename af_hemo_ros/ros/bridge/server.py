@@ -41,6 +41,10 @@ from af_hemo_ros.ros.bridge import graph, parameters, ros_types
 BRIDGE_NODE_NAME = 'af_hemo_bridge'
 SERVER_NAME = 'af_hemo_ros'
 DISCOVERY_PERIOD_S = 1.0
+# A topic or service missing from the graph for this many rounds in a row is dropped: under
+# load DDS discovery can briefly under-report, and re-creating a channel would orphan the
+# clients' subscriptions to it (a new channel has a new id).
+MISSING_ROUNDS_TO_DROP = 3
 CALL_TIMEOUT_S = 5.0                   # a ROS service / parameter call from a client
 # Client messages (published data, service requests) larger than this are refused with a
 # status: nothing the patient accepts is near it (a SetHeartRate request is 25 bytes).
@@ -112,6 +116,7 @@ class FoxgloveBridge:
         self._client_channels: dict[tuple[int, int], _ClientChannel] = {}
         self._publishers: dict[str, list] = {}          # topic -> [publisher, type, users]
         self._unavailable: set[tuple[str, str]] = set()  # (name, type) reported once
+        self._missing: dict[str, int] = {}               # name -> discovery rounds not seen
         self._clock_ns: int | None = None
         self.counts = {'forwarded': 0, 'client_published': 0, 'refused': 0}
         self._fox = foxglove.Context()
@@ -141,8 +146,11 @@ class FoxgloveBridge:
         topics = {name: types[0] for name, types in self.node.get_topic_names_and_types() if types}
         services = {name: types[0] for name, types in self.node.get_service_names_and_types() if types}
         with self._lock:
-            for name in [n for n, t in self._topics.items() if topics.get(n) != t.type_name]:
-                self._drop_topic(name)
+            for name, topic in list(self._topics.items()):
+                if topics.get(name) == topic.type_name:
+                    self._missing.pop(name, None)
+                elif name in topics or self._missed(name):     # type changed, or gone for good
+                    self._drop_topic(name)
             for name, type_name in topics.items():
                 if name not in self._topics:
                     self._add_topic(name, type_name)
@@ -150,7 +158,12 @@ class FoxgloveBridge:
                 if topic is not None and topic.subscription is None:
                     self._subscribe(topic)
             wanted = {n: t for n, t in services.items() if graph.served_service(n, t, self._own_prefix)}
-            gone = [n for n, p in self._services.items() if wanted.get(n) != p.type_name]
+            gone = []
+            for name, proxy in self._services.items():
+                if wanted.get(name) == proxy.type_name:
+                    self._missing.pop(name, None)
+                elif name in wanted or self._missed(name):
+                    gone.append(name)
             for name in gone:
                 self.node.destroy_client(self._services.pop(name).client)
             if gone:
@@ -164,6 +177,14 @@ class FoxgloveBridge:
                 self._destroy_parameter_client(self._parameter_clients.pop(name))
             for name in nodes - set(self._parameter_clients):
                 self._parameter_clients[name] = AsyncParameterClient(self.node, name)
+
+    def _missed(self, name: str) -> bool:
+        """Count one more round without ``name``; True once it is time to drop it."""
+        self._missing[name] = self._missing.get(name, 0) + 1
+        if self._missing[name] < MISSING_ROUNDS_TO_DROP:
+            return False
+        del self._missing[name]
+        return True
 
     def _unavailable_once(self, name: str, type_name: str, reason: str) -> None:
         if (name, type_name) not in self._unavailable:
@@ -179,6 +200,7 @@ class FoxgloveBridge:
             return
         channel = foxglove.Channel(name, schema=schema, message_encoding=ros_types.CDR, context=self._fox)
         self._topics[name] = _Topic(name, type_name, channel, ros_types.has_leading_stamp(type_name))
+        self.node.get_logger().debug(f'serving {name} ({type_name})')
 
     def _subscribe(self, topic: _Topic) -> None:
         infos = self.node.get_publishers_info_by_topic(topic.name)
@@ -192,6 +214,7 @@ class FoxgloveBridge:
 
     def _drop_topic(self, name: str) -> None:
         topic = self._topics.pop(name)
+        self.node.get_logger().debug(f'no longer serving {name}')
         if topic.subscription is not None:
             self.node.destroy_subscription(topic.subscription)
         topic.channel.close()
