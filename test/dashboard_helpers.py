@@ -42,7 +42,7 @@ def patients_and_bridge(patients=(('', True),), monitor: bool = False, rtf: floa
         bridge = stack.enter_context(managed_process(['af-hemo', 'bridge', '--port', '0',
                                                       '--discovery-period', '0.5']))
         url = wait_for_line(bridge, BRIDGE_READY)
-        drain(bridge)
+        bridge_output = drain(bridge)
         monitor_url = None
         if monitor:
             page = stack.enter_context(managed_process(['af-hemo', 'monitor', '--port', '0',
@@ -51,3 +51,6 @@ def patients_and_bridge(patients=(('', True),), monitor: bool = False, rtf: floa
             drain(page)
         procs['bridge'] = bridge
         yield url, monitor_url, procs
+        # the server must have survived everything the tests threw at it
+        assert bridge.poll() is None, (f'af-hemo bridge exited ({bridge.returncode}): '
+                                       f'{"".join(bridge_output)[-3000:]}')

@@ -142,7 +142,18 @@ class FoxgloveBridge:
     # discovery (executor thread)
     # ------------------------------------------------------------------------------------------
     def discover(self) -> None:
-        """Bring channels, subscriptions, services and parameter clients in line with the graph."""
+        """Bring channels, subscriptions, services and parameter clients in line with the graph.
+
+        Runs as a timer callback: whatever goes wrong with one round is logged and the next
+        round tries again (an exception here would stop the executor, i.e. the server).
+        """
+        try:
+            self._discover()
+        except Exception as exc:            # noqa: BLE001 - keep serving whatever happens
+            self.node.get_logger().error(f'discovery round failed: {type(exc).__name__}: {exc}',
+                                         throttle_duration_sec=10.0)
+
+    def _discover(self) -> None:
         topics = {name: types[0] for name, types in self.node.get_topic_names_and_types() if types}
         services = {name: types[0] for name, types in self.node.get_service_names_and_types() if types}
         with self._lock:
@@ -152,11 +163,14 @@ class FoxgloveBridge:
                 elif name in topics or self._missed(name):     # type changed, or gone for good
                     self._drop_topic(name)
             for name, type_name in topics.items():
-                if name not in self._topics:
-                    self._add_topic(name, type_name)
-                topic = self._topics.get(name)
-                if topic is not None and topic.subscription is None:
-                    self._subscribe(topic)
+                try:
+                    if name not in self._topics:
+                        self._add_topic(name, type_name)
+                    topic = self._topics.get(name)
+                    if topic is not None and topic.subscription is None:
+                        self._subscribe(topic)
+                except Exception as exc:    # noqa: BLE001 - one odd topic must not stop the rest
+                    self._unavailable_once(name, type_name, f'{type(exc).__name__}: {exc}')
             wanted = {n: t for n, t in services.items() if graph.served_service(n, t, self._own_prefix)}
             gone = []
             for name, proxy in self._services.items():
@@ -169,8 +183,11 @@ class FoxgloveBridge:
             if gone:
                 self.server.remove_services(gone)
             for name, type_name in wanted.items():
-                if name not in self._services:
-                    self._add_service(name, type_name)
+                try:
+                    if name not in self._services:
+                        self._add_service(name, type_name)
+                except Exception as exc:    # noqa: BLE001
+                    self._unavailable_once(name, type_name, f'{type(exc).__name__}: {exc}')
             nodes = {n for n in graph.node_names(self.node.get_node_names_and_namespaces())
                      if n + '/get_parameters' in services and not (n + '/').startswith(self._own_prefix)}
             for name in set(self._parameter_clients) - nodes:
@@ -224,6 +241,13 @@ class FoxgloveBridge:
         counts = self.counts
 
         def forward(data: bytes) -> None:
+            try:
+                _forward(data)
+            except Exception as exc:        # noqa: BLE001 - a subscription callback must not stop the executor
+                self.node.get_logger().error(f'forwarding {topic.name} failed: {type(exc).__name__}: {exc}',
+                                             throttle_duration_sec=10.0)
+
+        def _forward(data: bytes) -> None:
             t_ns = None
             if stamped and len(data) >= 12:
                 sec, nanosec = (_STAMP_LE if data[1] & 1 else _STAMP_BE).unpack_from(data, 4)
