@@ -47,6 +47,8 @@ class FoxgloveClient:
         self.messages: dict[int, list[ReceivedMessage]] = {}
         self._decoders: dict[int, object] = {}
         self._subscription_channel: dict[int, int] = {}
+        self._subscription_topic: dict[int, str] = {}
+        self.resubscribed = 0
         self._next_id = 1
         self._service_results: dict[int, asyncio.Future] = {}
         self._changed = asyncio.Event()
@@ -88,6 +90,14 @@ class FoxgloveClient:
         elif op == 'advertise':
             for ch in msg['channels']:
                 self.channels[ch['id']] = ch
+                # like the Foxglove app: a topic that comes back under a new channel id is
+                # subscribed again (counted, so tests can tell)
+                for sub_id, topic in self._subscription_topic.items():
+                    if topic == ch['topic'] and self._subscription_channel[sub_id] != ch['id']:
+                        self._subscription_channel[sub_id] = ch['id']
+                        self.resubscribed += 1
+                        asyncio.get_running_loop().create_task(self.send(
+                            {'op': 'subscribe', 'subscriptions': [{'id': sub_id, 'channelId': ch['id']}]}))
         elif op == 'unadvertise':
             for cid in msg['channelIds']:
                 self.channels.pop(cid, None)
@@ -159,6 +169,7 @@ class FoxgloveClient:
         if decode:
             self._decoders[sub_id] = generate_dynamic(ch['schemaName'], ch['schema'])[ch['schemaName']]
         self._subscription_channel[sub_id] = ch['id']
+        self._subscription_topic[sub_id] = topic
         self.messages[sub_id] = []
         await self.send({'op': 'subscribe', 'subscriptions': [{'id': sub_id, 'channelId': ch['id']}]})
         return sub_id

@@ -6,14 +6,12 @@ wall time - sample stamp, seen by a ROS subscriber here) stays as it was without
 from __future__ import annotations
 
 import asyncio
-import base64
 import json
-import os
-import socket
 import statistics
 import struct
-import threading
-from urllib.parse import urlparse
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -22,9 +20,11 @@ from af_hemo_ros.recording.schema import message_definition
 from af_hemo_ros.ros.bridge.server import MAX_CLIENT_MESSAGE_BYTES
 from dashboard_helpers import patients_and_bridge
 from foxglove_client import FoxgloveClient, encode
-from ros_helpers import RosHarness
+from af_hemo_ros.ros.dashboards import wait_for_line
+from ros_helpers import RosHarness, managed_process
 
 STATE = '/virtual_patient/state'
+BAD_CLIENTS = Path(__file__).resolve().parent / 'helpers' / 'bad_clients.py'
 SDK_FRAME_LIMIT = 16 * 1024 * 1024        # foxglove-sdk 0.30's WebSocket message size limit
 
 
@@ -102,38 +102,6 @@ async def raw_call(client: FoxgloveClient, service_id: int, payload: bytes):
     return await asyncio.wait_for(future, 15)
 
 
-class StuckClient:
-    """A raw WebSocket client that subscribes to channels and then never reads a byte."""
-
-    def __init__(self, url: str, channel_ids: list[int]):
-        u = urlparse(url)
-        self.sock = socket.create_connection((u.hostname, u.port), timeout=10)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f'GET / HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\nUpgrade: websocket\r\n'
-                           f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n'
-                           'Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n')
-                          .encode())
-        response = b''
-        while b'\r\n\r\n' not in response:
-            chunk = self.sock.recv(1)            # the headers only; no frame is ever read
-            assert chunk, 'server closed during the handshake'
-            response += chunk
-        assert response.startswith(b'HTTP/1.1 101'), response
-        self.send_text(json.dumps({'op': 'subscribe', 'subscriptions': [
-            {'id': i + 1, 'channelId': c} for i, c in enumerate(channel_ids)]}))
-
-    def send_text(self, text: str) -> None:
-        data = text.encode()
-        mask = os.urandom(4)
-        header = bytes([0x81]) + (bytes([0x80 | len(data)]) if len(data) < 126
-                                  else bytes([0x80 | 126]) + struct.pack('>H', len(data)))
-        self.sock.sendall(header + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 def lateness_ms(log, start: int) -> list[float]:
     out = []
     for msg, received in zip(log.messages[start:], log.received_ns[start:]):
@@ -150,52 +118,23 @@ def test_stuck_and_vanishing_clients_do_not_slow_the_patient(bridge_url):
         start = len(log)
         assert ros.spin_until(lambda: len(log) >= start + n, 30)
         baseline = lateness_ms(log, start)
-
-        async def clients_on():
-            watcher = FoxgloveClient(bridge_url)           # closed at the end of the test
-            await watcher.__aenter__()
-            await watcher.wait_for_topics([STATE, '/virtual_patient/waveforms'])
-            ids = sorted(watcher.channels)
-            stuck = [StuckClient(bridge_url, ids) for _ in range(2)]
-            for _ in range(3):              # clients that vanish mid-stream (no close frame)
-                gone = FoxgloveClient(bridge_url)
-                await gone.__aenter__()
-                await gone.wait_for_topics([STATE])
-                for topic in {c['topic'] for c in gone.channels.values()}:
-                    await gone.subscribe(topic, decode=False)
-                await gone.wait_until(lambda: sum(map(len, gone.messages.values())) > 50, 20, 'data')
-                gone.ws.transport.abort()
-                gone._reader.cancel()
-            sub = await watcher.subscribe(STATE)
-            return stuck, watcher, sub
-
-        # the clients live on an event loop of their own thread, so they read (or not) while
-        # this thread spins ROS
-        loop = asyncio.new_event_loop()
-        thread = threading.Thread(target=loop.run_forever, daemon=True)
-        thread.start()
-
-        def call(coro):
-            return asyncio.run_coroutine_threadsafe(coro, loop).result(60)
-        try:
-            stuck, watcher, sub = call(clients_on())
+        # the bad clients (and a healthy one) run in a process of their own
+        with managed_process([sys.executable, str(BAD_CLIENTS), bridge_url, STATE],
+                             stdin=subprocess.PIPE) as clients:
+            assert wait_for_line(clients, 'ready', 60) == ''
             start = len(log)
             assert ros.spin_until(lambda: len(log) >= start + n, 30)
             with_clients = lateness_ms(log, start)
-            # the healthy client kept getting everything while the stuck ones stalled
-            call(watcher.wait_until(lambda: len(watcher.messages[sub]) >= 200, 20,
-                                    'the healthy client\'s data'))
-            got = [m.data.sample_index for m in watcher.messages[sub]]
-            assert got == list(range(got[0], got[0] + len(got)))
-            for s in stuck:
-                s.close()
-            call(watcher.__aexit__())
-        finally:
-            loop.call_soon_threadsafe(loop.stop)
-            thread.join(10)
-            loop.close()
+            clients.stdin.write('stop\n')
+            clients.stdin.flush()
+            line = clients.stdout.readline()
+            report = json.loads(line)
+            assert clients.wait(30) == 0
         indices = [m.sample_index for m in log.messages]
         assert indices == list(range(indices[0], indices[0] + len(indices)))   # the patient lost nothing
+    # the healthy client kept getting everything while the stuck ones stalled
+    got = report['indices']
+    assert len(got) >= 200 and got == list(range(got[0], got[0] + len(got)))
     base_median, with_median = statistics.median(baseline), statistics.median(with_clients)
     print(f'~/state lateness median: {base_median:.2f} ms without clients, {with_median:.2f} ms with '
           f'2 stuck + 3 vanished + 1 healthy client')

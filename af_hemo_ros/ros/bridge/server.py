@@ -231,7 +231,7 @@ class FoxgloveBridge:
 
     def _drop_topic(self, name: str) -> None:
         topic = self._topics.pop(name)
-        self.node.get_logger().debug(f'no longer serving {name}')
+        self.node.get_logger().info(f'no longer serving {name} (gone from the ROS graph)')
         if topic.subscription is not None:
             self.node.destroy_subscription(topic.subscription)
         topic.channel.close()
