@@ -24,7 +24,8 @@ def start_once(cache_dir: str) -> tuple[float, bool]:
     exe = os.path.join(os.path.dirname(sys.executable), 'af-hemo')
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONUNBUFFERED='1')
     t0 = time.monotonic()
-    proc = subprocess.Popen([exe, 'run', '--quiet'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+    # the node alone: --no-dashboards (the Foxglove server and the monitor page start before it)
+    proc = subprocess.Popen([exe, 'run', '--quiet', '--no-dashboards'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             text=True, env=env)
     compiling = False
     try:
