@@ -9,7 +9,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={'af_hemo_ros': ['model/data/*.yaml', 'analysis/cohort/data/*.yaml', 'monitor/static/*']},
+    package_data={'af_hemo_ros': ['model/data/*.yaml', 'analysis/cohort/data/*.yaml', 'ros/monitor/static/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

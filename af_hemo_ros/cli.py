@@ -34,7 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'scenario': ('af_hemo_ros.controllers.scenario', 'run a closed-loop scenario file and score it'),
     'cohort': ('af_hemo_ros.controllers.cohort', 'virtual AF cohorts on Dask: make a population, run the paper protocol or a scenario per patient'),
     'bridge': ('af_hemo_ros.ros.bridge.command', 'Foxglove WebSocket server for every patient on the domain'),
-    'monitor': ('af_hemo_ros.monitor.server', 'bedside-monitor web page (needs the Foxglove server)'),
+    'monitor': ('af_hemo_ros.ros.monitor.server', 'bedside-monitor web page (needs the Foxglove server)'),
 }
 
 

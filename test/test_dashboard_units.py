@@ -8,7 +8,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from af_hemo_ros.errors import CliError
 from af_hemo_ros.recording.schema import service_definitions
 from af_hemo_ros.ros.bridge import graph, parameters, ros_types
-from af_hemo_ros.web_address import check_bind_address, is_loopback, ws_url
+from af_hemo_ros.ros.web_address import check_bind_address, is_loopback, ws_url
 
 
 def test_parameter_names_follow_foxglove_bridge():

@@ -19,7 +19,7 @@ import threading
 import time
 
 from af_hemo_ros.errors import CliError
-from af_hemo_ros.web_address import DEFAULT_HOST, check_bind_address
+from af_hemo_ros.ros.web_address import DEFAULT_HOST, check_bind_address
 
 BRIDGE_PORT = 8765
 MONITOR_PORT = 8080

@@ -15,7 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 from af_hemo_ros.errors import CliError
 from af_hemo_ros.ros.bridge.server import DISCOVERY_PERIOD_S, FoxgloveBridge
 from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
-from af_hemo_ros.web_address import DEFAULT_HOST, check_bind_address, ws_url
+from af_hemo_ros.ros.web_address import DEFAULT_HOST, check_bind_address, ws_url
 
 DEFAULT_PORT = 8765
 READY_PREFIX = 'af-hemo bridge: Foxglove WebSocket server on '

@@ -17,7 +17,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 
 from af_hemo_ros.errors import CliError
-from af_hemo_ros.web_address import DEFAULT_HOST, check_bind_address, http_url
+from af_hemo_ros.ros.web_address import DEFAULT_HOST, check_bind_address, http_url
 
 DEFAULT_PORT = 8080
 DEFAULT_BRIDGE_PORT = 8765
@@ -30,7 +30,7 @@ CSP = "default-src 'self'; connect-src 'self' ws: wss:; img-src 'self' data:"
 
 def static_files() -> dict[str, tuple[bytes, str]]:
     """``/name`` -> (content, content type) for every shipped file of the page."""
-    root = resources.files('af_hemo_ros.monitor') / 'static'
+    root = resources.files('af_hemo_ros.ros.monitor') / 'static'
     out = {}
     for entry in root.iterdir():
         suffix = '.' + entry.name.rsplit('.', 1)[-1]
