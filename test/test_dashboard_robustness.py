@@ -11,6 +11,8 @@ import statistics
 import struct
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +23,7 @@ from af_hemo_ros.ros.bridge.server import MAX_CLIENT_MESSAGE_BYTES
 from dashboard_helpers import patients_and_bridge
 from foxglove_client import FoxgloveClient, encode
 from af_hemo_ros.ros.dashboards import wait_for_line
-from ros_helpers import RosHarness, managed_process
+from ros_helpers import RELIABLE, RosHarness, managed_process
 
 STATE = '/virtual_patient/state'
 BAD_CLIENTS = Path(__file__).resolve().parent / 'helpers' / 'bad_clients.py'
@@ -102,39 +104,63 @@ async def raw_call(client: FoxgloveClient, service_id: int, payload: bytes):
     return await asyncio.wait_for(future, 15)
 
 
-def lateness_ms(log, start: int) -> list[float]:
-    out = []
-    for msg, received in zip(log.messages[start:], log.received_ns[start:]):
+class StateProbe:
+    """~/state as a ROS subscriber in this process sees it, spun on a thread of its own so
+    it is never behind while the test waits for something else."""
+
+    def __init__(self, ros: RosHarness):
+        self.entries: list[tuple[int, float]] = []       # (sample_index, lateness ms)
+        self._cond = threading.Condition()
+        ros.probe.create_subscription(HemodynamicState, STATE, self._on_state, RELIABLE)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=ros.spin_until, args=(self._stop.is_set, 600), daemon=True)
+        self._thread.start()
+
+    def _on_state(self, msg) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        out.append((received - stamp) / 1e6)
-    return out
+        with self._cond:
+            self.entries.append((msg.sample_index, (time.time_ns() - stamp) / 1e6))
+            self._cond.notify_all()
+
+    def wait_for(self, count: int, timeout_s: float = 30.0) -> None:
+        with self._cond:
+            assert self._cond.wait_for(lambda: len(self.entries) >= count, timeout_s), \
+                f'only {len(self.entries)} of {count} ~/state messages'
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(10)
 
 
 def test_stuck_and_vanishing_clients_do_not_slow_the_patient(bridge_url):
     n = 300                                     # 3 s of ~/state per window
     with RosHarness('lateness_probe') as ros:
-        log = ros.subscribe(HemodynamicState, STATE)
-        assert ros.spin_until(lambda: len(log) >= 50, 30)
-        start = len(log)
-        assert ros.spin_until(lambda: len(log) >= start + n, 30)
-        baseline = lateness_ms(log, start)
-        # the bad clients (and a healthy one) run in a process of their own
-        with managed_process([sys.executable, str(BAD_CLIENTS), bridge_url, STATE],
-                             stdin=subprocess.PIPE) as clients:
-            assert wait_for_line(clients, 'ready', 60) == ''
-            start = len(log)
-            assert ros.spin_until(lambda: len(log) >= start + n, 30)
-            with_clients = lateness_ms(log, start)
-            clients.stdin.write('stop\n')
-            clients.stdin.flush()
-            line = clients.stdout.readline()
-            report = json.loads(line)
-            assert clients.wait(30) == 0
-        indices = [m.sample_index for m in log.messages]
-        assert indices == list(range(indices[0], indices[0] + len(indices)))   # the patient lost nothing
-    # the healthy client kept getting everything while the stuck ones stalled
+        probe = StateProbe(ros)
+        try:
+            probe.wait_for(50)
+            start = len(probe.entries)
+            probe.wait_for(start + n)
+            baseline = [lateness for _i, lateness in probe.entries[start:start + n]]
+            # the bad clients (and a healthy one) run in a process of their own
+            with managed_process([sys.executable, str(BAD_CLIENTS), bridge_url, STATE],
+                                 stdin=subprocess.PIPE) as clients:
+                assert wait_for_line(clients, 'ready', 60) == ''
+                start = len(probe.entries)
+                probe.wait_for(start + n)
+                window = probe.entries[start:start + n]
+                with_clients = [lateness for _i, lateness in window]
+                clients.stdin.write(f'stop {window[-1][0]}\n')
+                clients.stdin.flush()
+                report = json.loads(clients.stdout.readline())
+                assert clients.wait(30) == 0
+        finally:
+            probe.stop()
+    indices = [i for i, _lateness in probe.entries]
+    assert indices == list(range(indices[0], indices[0] + len(indices)))      # the patient lost nothing
+    # the healthy client got every sample over the window, while the stuck ones stalled
     got = report['indices']
-    assert len(got) >= 200 and got == list(range(got[0], got[0] + len(got)))
+    assert got == list(range(got[0], got[0] + len(got)))
+    assert got[0] <= window[0][0] and got[-1] >= window[-1][0]
     base_median, with_median = statistics.median(baseline), statistics.median(with_clients)
     print(f'~/state lateness median: {base_median:.2f} ms without clients, {with_median:.2f} ms with '
           f'2 stuck + 3 vanished + 1 healthy client')

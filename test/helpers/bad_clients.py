@@ -4,8 +4,9 @@
 
 Opens 2 clients that subscribe to every channel and never read, and 3 that subscribe to
 everything and vanish mid-stream (TCP abort, no close frame); then a healthy client subscribes
-to TOPIC. Prints "ready", keeps them so until a line arrives on stdin, then prints one JSON
-line {"indices": [...]} with the sample indices the healthy client received, and exits.
+to TOPIC. Prints "ready", keeps them so until "stop N" arrives on stdin, waits until the
+healthy client has sample N, then prints one JSON line {"indices": [...]} with the sample
+indices the healthy client received, and exits.
 Running in its own process keeps the clients' work out of the test's ROS measurements.
 """
 from __future__ import annotations
@@ -71,8 +72,12 @@ async def main(url: str, topic: str) -> None:
         gone.ws.transport.abort()
         gone._reader.cancel()
     sub = await watcher.subscribe(topic)
+    await watcher.wait_until(lambda: watcher.messages[sub], 30, 'the first message')
     print('ready', flush=True)
-    await asyncio.get_running_loop().run_in_executor(None, sys.stdin.readline)
+    line = await asyncio.get_running_loop().run_in_executor(None, sys.stdin.readline)
+    last = int(line.split()[1])         # "stop N": report once sample N has arrived
+    await watcher.wait_until(lambda: watcher.messages[sub] and watcher.messages[sub][-1].data.sample_index >= last,
+                             60, f'sample {last}')
     print(json.dumps({'indices': [m.data.sample_index for m in watcher.messages[sub]],
                       'stuck': len(stuck)}), flush=True)
     await watcher.__aexit__()
