@@ -121,6 +121,8 @@ def main() -> int:
     parser.add_argument('--patients', type=int, default=4)
     parser.add_argument('--clients', type=int, default=3)
     parser.add_argument('--duration', type=float, default=30.0, help='measured window [s]')
+    parser.add_argument('--executor', choices=('events', 'single'), default='events',
+                        help='the bridge\'s rclpy executor (af-hemo bridge --executor)')
     parser.add_argument('--warmup', type=float, default=5.0, help='seconds before the window')
     a = parser.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
@@ -131,7 +133,7 @@ def main() -> int:
         for i, ns in enumerate(namespaces):
             procs.append(start(['virtual_patient', '--ros-args', '-r', f'__ns:={ns}',
                                 '-p', f'publish_clock:={"true" if i == 0 else "false"}']))
-        bridge = start(['af-hemo', 'bridge', '--port', '0'])
+        bridge = start(['af-hemo', 'bridge', '--port', '0', '--executor', a.executor])
         procs.append(bridge)
         line = bridge.stdout.readline()
         if not line.startswith(BRIDGE_READY):
@@ -171,7 +173,8 @@ def main() -> int:
                 p.kill()
     cpu = 100.0 * (ticks1 - ticks0) / os.sysconf('SC_CLK_TCK') / (wall1 - wall0)
     print(f'{a.patients} patients at 1x, {a.clients} clients subscribed to all {n_channels[0]} '
-          f'channels, measured over {a.duration:g} s (after {a.warmup:g} s warm-up)')
+          f'channels, bridge executor {a.executor}, measured over {a.duration:g} s '
+          f'(after {a.warmup:g} s warm-up)')
     all_state, all_beat, total_dropped, total_indexed = [], [], 0, 0
     for i, r in enumerate(reports):
         d = sum(dropped(t, g) for t, g in r['indices'].items())

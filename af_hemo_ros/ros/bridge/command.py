@@ -10,6 +10,7 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from af_hemo_ros.errors import CliError
@@ -18,6 +19,7 @@ from af_hemo_ros.ros.spin import SignalStop, spin_until_stopped
 from af_hemo_ros.ros.web_address import DEFAULT_HOST, check_bind_address, ws_url
 
 DEFAULT_PORT = 8765
+EXECUTORS = ('events', 'single')
 READY_PREFIX = 'af-hemo bridge: Foxglove WebSocket server on '
 
 
@@ -27,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              '0.0.0.0, exposes the patients and their controls to the network)')
     parser.add_argument('--port', type=int, default=DEFAULT_PORT,
                         help=f'TCP port (default {DEFAULT_PORT}; 0 = any free port)')
+    parser.add_argument('--executor', choices=EXECUTORS, default='events',
+                        help='rclpy executor: events (rclpy.experimental.EventsExecutor, the least '
+                             'CPU per forwarded message; default) or single (SingleThreadedExecutor)')
     parser.add_argument('--discovery-period', type=float, default=DISCOVERY_PERIOD_S,
                         help=f'seconds between looks at the ROS graph (default {DISCOVERY_PERIOD_S:g})')
 
@@ -39,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
         context = rclpy.context.Context()
         rclpy.init(args=['af-hemo-bridge'], context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
-        executor = SingleThreadedExecutor(context=context)
+        executor = (EventsExecutor(context=context) if args.executor == 'events'
+                    else SingleThreadedExecutor(context=context))
         bridge = None
         try:
             try:
