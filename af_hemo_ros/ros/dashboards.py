@@ -8,6 +8,7 @@ addresses, and stops them when the node stops (they also die with it: PR_SET_PDE
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import ctypes
 import os
@@ -27,6 +28,7 @@ BRIDGE_READY = 'af-hemo bridge: Foxglove WebSocket server on '
 MONITOR_READY = 'af-hemo monitor: bedside monitor on '
 START_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 5.0
+TAIL_LINES = 50
 _PR_SET_PDEATHSIG = 1
 
 
@@ -80,11 +82,6 @@ def _die_with_parent() -> None:      # runs in the child between fork and exec
         pass
 
 
-def _drain(stream) -> None:
-    for _line in stream:             # keep the pipe from filling; the children print little
-        pass
-
-
 def _start(argv: list[str]) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.cli', *argv], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_die_with_parent)
@@ -109,6 +106,7 @@ def started(args: argparse.Namespace):
     check_bind_address(args.host, args.bridge_port, 'bridge-port', warn=False)   # the servers warn
     check_bind_address(args.host, args.monitor_port, 'monitor-port', warn=False)
     procs = []
+    stopping = threading.Event()
 
     def ready(proc, prefix, what, flag) -> str:
         try:
@@ -125,15 +123,30 @@ def started(args: argparse.Namespace):
         urls = [bridge_url, ready(procs[1], MONITOR_READY, 'the monitor page', '--monitor-port')]
         print(f'Foxglove WebSocket server: {urls[0]}  (Foxglove: Open connection > Foxglove WebSocket)\n'
               f'bedside monitor:           {urls[1]}', flush=True)
-        for proc in procs:           # from now on their messages go to our stderr/nowhere
-            threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
-            threading.Thread(target=_relay, args=(proc.stderr,), daemon=True).start()
+        # The console belongs to the patient: the servers' own log lines (clients coming and
+        # going, refusals - which their clients get as status messages) are kept, not shown,
+        # unless a server dies while the patient runs.
+        for proc, what in zip(procs, ('the Foxglove server', 'the monitor page')):
+            tail = collections.deque(maxlen=TAIL_LINES)
+            threading.Thread(target=_drain, args=(proc.stdout, tail), daemon=True).start()
+            threading.Thread(target=_drain, args=(proc.stderr, tail), daemon=True).start()
+            threading.Thread(target=_report_death, args=(proc, what, tail, stopping), daemon=True).start()
         yield urls
     finally:
+        stopping.set()
         for proc in procs:
             _stop(proc)
 
 
-def _relay(stream) -> None:
+def _drain(stream, tail: collections.deque) -> None:
     for line in stream:
-        sys.stderr.write(line)
+        tail.append(line)
+
+
+def _report_death(proc: subprocess.Popen, what: str, tail: collections.deque,
+                  stopping: threading.Event) -> None:
+    code = proc.wait()
+    if not stopping.is_set():
+        last = ''.join(list(tail)[-5:]).rstrip()
+        print(f'af-hemo run: {what} stopped (exit status {code}); the patient runs on'
+              + (f'. Its last output:\n{last}' if last else ''), file=sys.stderr, flush=True)
