@@ -7,12 +7,16 @@ Default run, three parts:
    /proc/<pid>/stat), lateness of every ~/state message (receive wall time - header stamp:
    median, p99, max) and drift of simulation time against wall time.
 2. ``~/set_exercise`` latency vs real-time factor: at each factor of --latency-factors
-   (default 1 10 50 100; MET 1 <-> 2 steps, --calls per factor) the wall time from sending the
-   request to receiving the reply (median, p90, max) and the node's CPU meanwhile.
+   (default 1 10 50 100), at each heart rate of --latency-hr (default 70 and 250 bpm; MET steps
+   of 1, --calls per factor) the wall time from sending the request to receiving the reply
+   (median, p90, max) and the node's CPU meanwhile.
 3. Achievable real-time factor vs heart rate: the node is asked for --rtf (default 100, the
    parameter's limit) at each mean heart rate of --hr (default 70 130 190 250 bpm; paced rhythm,
    set through MET and resting rate), for --step-seconds each; the factor reached is measured
    on /clock, and the node's own `real_time_factor` events (cannot keep up) are counted.
+
+``--compare DIR`` instead runs this tree's node and the one of another checkout DIR side by
+side at 1x for --duration seconds and prints both CPU figures (same moments, same load).
 
 ``--soak S`` instead runs only a soak at 1x for S seconds (e.g. 600): RSS growth of the node
 (VmRSS after the first 10 s vs at the end, and the largest value), ~/state lateness p50 / p99 /
@@ -20,6 +24,7 @@ max, drift, messages missing, CPU.
 
     .venv/bin/python benchmarks/bench_node.py [--duration 60] [--latency-factors 1 10 50 100]
                                               [--hr 70 130 190 250] [--rtf 100] [--soak 600]
+                                              [--compare OTHER_CHECKOUT]
 
 Numbers depend on the machine and on what else runs; compare within one run.
 """
@@ -201,11 +206,14 @@ def real_time_run(duration_s: float, pythonpath: str | None) -> None:
           f'(over {wall1 - wall0:.1f} s)')
 
 
-def latency_vs_factor(factors: list[float], calls: int, pythonpath: str | None) -> None:
-    print(f'\n== ~/set_exercise latency vs real_time_factor ({calls} calls per factor; observer: '
-          f'~/beat, /clock, ~/events) ==')
+def latency_vs_factor(factors: list[float], calls: int, hr: int, pythonpath: str | None) -> None:
+    met, resting = HR_SETTINGS[hr]
+    other_met = met + 1.0 if met < 8.0 else met - 1.0
+    print(f'\n== ~/set_exercise latency vs real_time_factor at {hr} bpm ({calls} calls per factor, '
+          f'MET {met:g} <-> {other_met:g}; observer: ~/beat, /clock, ~/events) ==')
     obs = Observer(subscribe_state=False)
-    proc = start_node(factors[0], pythonpath=pythonpath)
+    proc = start_node(factors[0], '-p', 'rhythm:=paced', '-p', f'met:={met}',
+                      '-p', f'resting_heart_rate_bpm:={resting}', pythonpath=pythonpath)
     try:
         assert obs.spin_until(lambda: len(obs.clock) > 10, 60), 'node did not start'
         for rtf in factors:
@@ -215,7 +223,7 @@ def latency_vs_factor(factors: list[float], calls: int, pythonpath: str | None) 
             latencies = []
             for i in range(calls):
                 t0 = time.monotonic()
-                reply = obs.call(obs.set_exercise, SetExercise.Request(met=2.0 if i % 2 == 0 else 1.0))
+                reply = obs.call(obs.set_exercise, SetExercise.Request(met=other_met if i % 2 == 0 else met))
                 latencies.append(1000 * (time.monotonic() - t0))
                 assert reply.success, reply.message
                 obs.spin_for(0.1)
@@ -290,11 +298,50 @@ def soak(duration_s: float, pythonpath: str | None) -> None:
     print(f'node CPU: {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % of one core (over {wall1 - wall0:.1f} s)')
 
 
+def compare_cpu(other_tree: str, duration_s: float) -> None:
+    """This tree's node and ``other_tree``'s side by side at 1x (same moments, same load), each
+    with a ~/state subscriber: their CPU use, the fairest A/B on a shared machine."""
+    print(f'== node CPU at 1x, this tree vs {other_tree}, side by side for {duration_s:g} s ==')
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_compare', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    counts = {'this tree': 0, 'other tree': 0}
+    procs = {}
+    for label, ns, path in (('this tree', '/ab_this', None), ('other tree', '/ab_other', other_tree)):
+        procs[label] = start_node(1.0, '-r', f'__ns:={ns}', '-p', 'publish_clock:=false', pythonpath=path)
+        node.create_subscription(HemodynamicState, f'{ns}{NODE}/state',
+                                 lambda _m, label=label: counts.__setitem__(label, counts[label] + 1), QOS)
+    try:
+        end = time.monotonic() + 10.0                    # start-up, discovery
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        n0 = dict(counts)
+        cpu0 = {k: cpu_seconds(p.pid) for k, p in procs.items()}
+        wall0 = time.monotonic()
+        while time.monotonic() < wall0 + duration_s:
+            executor.spin_once(timeout_sec=0.05)
+        cpu1 = {k: cpu_seconds(p.pid) for k, p in procs.items()}
+        wall = time.monotonic() - wall0
+    finally:
+        for proc in procs.values():
+            stop_node(proc)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    for label in procs:
+        print(f'{label:>10}: node CPU {100 * (cpu1[label] - cpu0[label]) / wall:.1f} % of one core, '
+              f'{counts[label] - n0[label]} ~/state messages received')
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=60.0, help='1x run length [s] (default 60)')
     parser.add_argument('--latency-factors', type=float, nargs='+', default=[1, 10, 50, 100])
     parser.add_argument('--calls', type=int, default=20, help='set_exercise calls per factor')
+    parser.add_argument('--latency-hr', type=int, nargs='+', default=[70, 250], choices=sorted(HR_SETTINGS),
+                        help='mean heart rates [bpm] of the latency part (default 70 250)')
     parser.add_argument('--hr', type=int, nargs='+', default=sorted(HR_SETTINGS), choices=sorted(HR_SETTINGS),
                         help='mean heart rates [bpm] for the achievable-factor part')
     parser.add_argument('--rtf', type=float, default=100.0, help='factor requested in that part')
@@ -303,14 +350,20 @@ def main(argv=None) -> int:
     parser.add_argument('--soak', type=float, default=None, metavar='S', help='only a soak of S s at 1x')
     parser.add_argument('--node-pythonpath', default=None, metavar='DIR',
                         help='run the node from another checkout (A/B comparisons)')
+    parser.add_argument('--compare', default=None, metavar='DIR',
+                        help="only: this tree's node and DIR's (another checkout) side by side at 1x")
     args = parser.parse_args(argv)
+    if args.compare is not None:
+        compare_cpu(args.compare, args.duration)
+        return 0
     if args.soak is not None:
         soak(args.soak, args.node_pythonpath)
         return 0
     if 'realtime' not in args.skip:
         real_time_run(args.duration, args.node_pythonpath)
     if 'latency' not in args.skip:
-        latency_vs_factor(args.latency_factors, args.calls, args.node_pythonpath)
+        for hr in args.latency_hr:
+            latency_vs_factor(args.latency_factors, args.calls, hr, args.node_pythonpath)
     if 'factor' not in args.skip:
         factor_vs_heart_rate(args.hr, args.rtf, args.step_seconds, args.node_pythonpath)
     return 0

@@ -10,7 +10,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -105,11 +104,16 @@ def test_pvn_pi_holds_pvn_under_the_limit_where_the_uncontrolled_patient_exceeds
 
 
 def test_controller_console_script_stops_cleanly_on_ctrl_c():
+    from ros_helpers import RosHarness
     proc = subprocess.Popen([sys.executable, '-m', 'af_hemo_ros.controllers.fixed_rate',
                              '--ros-args', '-p', 'target_bpm:=95'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(3.0)  # imports + node start
+        # Ctrl-C once the controller is up (its node is in the graph: the signal handling is
+        # installed before it), however long the imports take on a busy machine
+        with RosHarness('ctrl_c_probe') as ros:
+            assert ros.spin_until(lambda: 'fixed_rate_controller' in ros.probe.get_node_names()
+                                  or proc.poll() is not None, 60)
         assert proc.poll() is None, proc.communicate()[1]
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=15)

@@ -42,10 +42,13 @@ def write_session(tmp_path, n_beats=120, chunk_size=4_000):
 
 
 def flip_bytes_in_a_chunk(path: Path, fraction: float) -> None:
-    """Invert 4 bytes inside the chunk at ``fraction`` of the file: its CRC fails."""
+    """Invert 4 bytes inside a chunk holding a beat, at about ``fraction`` of the file: its CRC
+    fails (and at least one beat is lost with it)."""
     from mcap.reader import make_reader
     with open(path, 'rb') as f:
-        chunks = make_reader(f).get_summary().chunk_indexes
+        summary = make_reader(f).get_summary()
+    beat_channel = next(c.id for c in summary.channels.values() if c.topic.endswith('/beat'))
+    chunks = [c for c in summary.chunk_indexes if beat_channel in c.message_index_offsets]
     chunk = chunks[int(len(chunks) * fraction)]
     data = bytearray(path.read_bytes())
     middle = chunk.chunk_start_offset + chunk.chunk_length // 2
