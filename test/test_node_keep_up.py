@@ -24,29 +24,38 @@ def test_monitor_reports_each_change_once():
     assert m.update(4 * NS, 28 * NS, 10.0).state == 'recovered'
     assert m.update(5 * NS, 30 * NS, 2.0) is None             # new factor: new window
     assert m.update(6 * NS, 32 * NS, 2.0) is None
+    assert m.update(7 * NS, 34 * NS, 2.0) is None
+    assert m.update(8 * NS, 35 * NS, 2.0).state == 'behind'   # 1x of 2x
+    assert m.update(9 * NS, 40 * NS, 50.0) is None            # a new request is judged afresh:
+    assert m.update(10 * NS, 60 * NS, 50.0).state == 'behind'  # its own "behind", 20x of 50x
     with pytest.raises(ValueError):
         KeepUpMonitor(threshold=0)
 
 
 class SlowSimulator(Simulator):
-    """Takes 40 ms of wall time per beat: at most ~20x, whatever the machine."""
+    """Takes 0.5 s of wall time per beat while ``slow``: under ~2x, whatever the machine."""
+
+    slow = True
 
     def step_beat(self, rr_s, sample_rate_hz=None):
-        time.sleep(0.04)
+        if SlowSimulator.slow:
+            time.sleep(0.5)
         return super().step_beat(rr_s, sample_rate_hz)
 
 
 def test_the_node_reports_a_factor_it_cannot_reach(capfd):
+    SlowSimulator.slow = True
     with RosHarness('keep_up_probe') as ros:
         node = ros.add(VirtualPatientNode(
             context=ros.context, namespace='/keep_up', simulator_factory=SlowSimulator,
-            parameter_overrides=[Parameter('real_time_factor', value=100.0),
+            parameter_overrides=[Parameter('real_time_factor', value=5.0),
                                  Parameter('console', value=True)]))
         events = ros.subscribe(PatientEvent, '/keep_up/virtual_patient/events')
         kept = lambda state: [e for e in events if e.kind == 'real_time_factor' and state in e.message]  # noqa: E731
         assert ros.spin_until(lambda: kept('cannot keep up'), 30)
         event = kept('cannot keep up')[0]
-        assert event.old_value == '100' and 0 < event.value < 50
-        assert 'cannot keep up with real_time_factor 100' in capfd.readouterr().out   # console line
-        assert all(r.successful for r in ros.set_parameters('/keep_up/virtual_patient', real_time_factor=1.0))
-        assert ros.spin_until(lambda: kept('keeping up'), 30)
+        assert event.old_value == '5' and 0 < event.value < 4.5
+        assert 'cannot keep up with real_time_factor 5' in capfd.readouterr().out   # console line
+        SlowSimulator.slow = False          # the same factor becomes reachable
+        assert ros.spin_until(lambda: kept('keeping up'), 60)
+        assert len(kept('cannot keep up')) == 1                                   # said once

@@ -5,7 +5,8 @@ simulation time reached. Over consecutive windows of ``window_wall_s`` of wall t
 monitor measures the achieved factor (simulated / wall seconds). When a window falls below
 ``threshold`` x the requested factor it reports ``'behind'`` once, and ``'recovered'`` once a
 later window reaches it again, so the node can say so (an event, a console line) without
-repeating itself every tick. Changing the requested factor starts a new window.
+repeating itself every tick. Changing the requested factor starts a new window and a new
+judgement (the change itself is announced by the node's `parameter` event).
 """
 from __future__ import annotations
 
@@ -38,7 +39,8 @@ class KeepUpMonitor:
     def update(self, wall_ns: int, sim_ns: int, requested_rtf: float) -> KeepUpChange | None:
         """Report a change of keeping up, if the window that just ended shows one."""
         if self._start is None or requested_rtf != self._rtf:
-            self._start, self._rtf = (wall_ns, sim_ns), requested_rtf
+            # a new request is judged afresh (it gets its own "cannot keep up", with its figure)
+            self._start, self._rtf, self.behind = (wall_ns, sim_ns), requested_rtf, False
             return None
         wall0, sim0 = self._start
         if wall_ns - wall0 < self.window_ns:
