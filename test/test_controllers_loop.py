@@ -182,7 +182,11 @@ def test_documented_minimal_controller_runs_in_a_scenario(tmp_path, monkeypatch)
     monkeypatch.syspath_prepend(str(tmp_path))
     _, beats = run(tmp_path, {'type': 'my_controller:CappedRate'},
                    [{'met': 1, 'duration_s': 10}, {'met': 8, 'duration_s': 20}])
-    rest, ex = window(beats, 3.0, 10.0), window(beats, 18.0, 30.0)
+    # judged from the first beat at 8 METs (on a starved machine the runner's request, made
+    # when it has seen the beats up to t = 10 s, reaches a patient already further on) plus 8 s
+    t_step = float(beats['t_start_s'][np.flatnonzero(beats['met'] == 8.0)[0]])
+    rest, ex = window(beats, 3.0, min(10.0, t_step)), window(beats, t_step + 8.0, 30.0)
+    assert len(ex['mean_heart_rate_bpm']) >= 5
     np.testing.assert_allclose(rest['mean_heart_rate_bpm'], 100.0)   # the rule, under the cap
     np.testing.assert_allclose(ex['mean_heart_rate_bpm'], 120.0)     # capped (the rule: 160)
 
