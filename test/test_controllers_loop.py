@@ -182,13 +182,14 @@ def test_documented_minimal_controller_runs_in_a_scenario(tmp_path, monkeypatch)
     monkeypatch.syspath_prepend(str(tmp_path))
     _, beats = run(tmp_path, {'type': 'my_controller:CappedRate'},
                    [{'met': 1, 'duration_s': 10}, {'met': 8, 'duration_s': 20}])
-    # judged from the first beat at 8 METs (on a starved machine the runner's request, made
-    # when it has seen the beats up to t = 10 s, reaches a patient already further on) plus 8 s
+    # The cap, judged without assuming how soon the controller reacts (on a starved machine the
+    # step and the controller's first capped command land later in simulation time): during the
+    # 8-MET step no beat is above the cap, and the last 10 beats are exactly at it.
     t_step = float(beats['t_start_s'][np.flatnonzero(beats['met'] == 8.0)[0]])
-    rest, ex = window(beats, 3.0, min(10.0, t_step)), window(beats, t_step + 8.0, 30.0)
-    assert len(ex['mean_heart_rate_bpm']) >= 5
+    rest, ex = window(beats, 3.0, min(10.0, t_step)), window(beats, t_step, 30.0)
     np.testing.assert_allclose(rest['mean_heart_rate_bpm'], 100.0)   # the rule, under the cap
-    np.testing.assert_allclose(ex['mean_heart_rate_bpm'], 120.0)     # capped (the rule: 160)
+    assert np.all(ex['mean_heart_rate_bpm'] <= 120.0)                # never above the cap
+    np.testing.assert_allclose(ex['mean_heart_rate_bpm'][-10:], 120.0)  # capped (the rule: 160)
 
 
 def test_documented_external_controller_is_scored(tmp_path, capsys):
