@@ -168,14 +168,14 @@ def test_running_mean_timing_equals_beat_timing_at_constant_rr_and_differs_in_af
 
 def test_timing_law_exponents(base):
     from af_hemo_ros.model.heart import activation_durations, atrial_timing
-    timing = np.array([0.3, 0.15, 0.91, 0.09, 0.25, 0.0])
+    timing = np.array([0.3, 0.15, 0.91, 0.09, 0.25, 0.0, 0.0])
     vcp, vrp, lead, width = activation_durations(0.64, timing)
     assert vcp == pytest.approx(0.3 * 0.64 ** 0.25) and vrp == pytest.approx(0.15 * 0.64 ** 0.25)
     assert lead == pytest.approx(0.09) and width == pytest.approx(0.09)      # fixed in seconds
     onset, w = atrial_timing(0.5, 0.91, 0.09, 0.5, rr_timing_s=0.64)
     assert onset == pytest.approx(0.5 - 0.09 * 0.8) and w == pytest.approx(0.09 * 0.8)
     # the atrial exponent changes sinus rhythm (active atria), not AF (passive atria)
-    fixed = base.replace(atrial_timing_exponent=0.0)
+    fixed = base.replace(atrial_timing_exponent=0.0, atrial_width_exponent=0.0)
     sr = [Simulator(p, atria_active=True).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
     af = [Simulator(p, atria_active=False).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
     assert sr[0] != sr[1] and af[0] == af[1]

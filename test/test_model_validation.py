@@ -5,7 +5,8 @@ import pytest
 
 from af_hemo_ros.cli import main
 from af_hemo_ros.model import RESULT_KEYS, default_parameters
-from af_hemo_ros.model.calibration import FREE_PARAMETERS, calibrate
+from af_hemo_ros.model import calibration
+from af_hemo_ros.model.parameters import default_parameter_path, load_parameter_file
 
 
 def test_validate_json_structure_and_resting_column(tmp_path, capsys):
@@ -33,9 +34,55 @@ def test_validate_bad_json_target(tmp_path, capsys):
     assert 'error' in capsys.readouterr().err
 
 
-def test_calibration_reproduces_the_shipped_default(tmp_path):
-    fitted, report = calibrate(verbose=False)
-    shipped = default_parameters()
-    for name in FREE_PARAMETERS:
-        assert getattr(fitted, name) == pytest.approx(getattr(shipped, name), rel=2e-3), name
-    assert report['rms_percent'] < 2.0
+def test_shipped_set_is_its_variants_fit_and_its_provenance_was_measured():
+    """config/resting_calibrated.yaml = the chosen variant fitted on all of Table 2: a refit from
+    the shipped values stays there, and the in-sample error in its provenance is what the model
+    gives (the from-scratch refit is `af-hemo calibrate`, docs/model.md)."""
+    shipped, prov = load_parameter_file(default_parameter_path())
+    assert shipped == default_parameters()
+    assert 'no AF data' in prov['calibrated_on'] and prov['variant'] in calibration.variants()
+    v = calibration.variants()[prov['variant']]
+    assert v.parameters(calibration.starting_point(), [getattr(shipped, n) for n in v.free]) == shipped
+    refit = calibration.fit(v, x0=[getattr(shipped, n) for n in v.free])
+    for name in v.free:
+        assert refit['values'][name] == pytest.approx(getattr(shipped, name), rel=2e-3, abs=1e-3), name
+    stats = calibration.error_stats(refit['errors'])
+    assert stats['rms_percent'] == pytest.approx(prov['in_sample_rms_percent'], abs=0.02)
+
+
+def test_variants_are_declared_with_twins_and_bounded_free_parameters():
+    vs = calibration.variants()
+    assert {'A', 'B', 'C', 'D', 'E', 'F', 'G'} <= set(vs)
+    for name, v in vs.items():
+        assert v.n_free <= 6, name
+        assert all(lo <= start <= hi for start, lo, hi in v.free.values()), name
+        if v.twin_of:
+            assert v.fixed['timing_rr'] == 'running_mean' and vs[v.twin_of].free == v.free
+    b = vs['B'].parameters(calibration.starting_point(), [1000.0, 0.07, 0.03, 0.9, 0.7])
+    assert b.atrial_timing_exponent == b.timing_exponent == 0.7
+
+
+def test_selection_rule_prefers_fewer_parameters_within_ten_percent():
+    def r(rms, n, twin=None):
+        return {'cv': {'rms_percent': rms}, 'n_free': n, **({'twin_of': twin} if twin else {})}
+    results = {'A': r(2.0, 4), 'D': r(1.9, 6), 'D-mean': r(1.9, 6, 'D'), 'E': r(3.5, 5)}
+    assert calibration.choose(results) == 'A'
+    results['A'] = r(2.2, 4)
+    assert calibration.choose(results) == 'D'
+    assert calibration.study_variants(results) == ['A', 'D', 'D-mean']
+
+
+def test_calibrate_refuses_bad_input(tmp_path, capsys):
+    assert main(['calibrate', '--variant', 'Z']) == 2
+    assert 'unknown variant' in capsys.readouterr().err
+    assert main(['calibrate', '--out', str(tmp_path / 'no' / 'dir.yaml')]) == 2
+    assert main(['calibrate', '--variants', '--jobs', '0']) == 2
+
+
+def test_validate_prints_the_goal_and_the_papers_trend_check(capsys):
+    assert main(['validate']) == 0
+    text = capsys.readouterr().out
+    assert 'goal (>= 60/64 within +/-5 %, none beyond +/-10 %)' in text
+    for name, paper in (('systolic P_sas', '+43.0'), ('diastolic P_sas', '+19.0'), ('cardiac output', '+160.0')):
+        line = next(l for l in text.splitlines() if l.strip().startswith(name))
+        assert f'paper {paper} %' in line

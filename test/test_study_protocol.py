@@ -15,7 +15,8 @@ from af_hemo_ros.analysis.vci import compute_vci  # noqa: E402
 
 STUDY_FILES = ['results.json', 'af_table.csv', 'af_table.md', 'vci_table.csv', 'vci_table.md',
                'sr_table.csv', 'sr_table.md', 'convergence.csv', 'convergence.md',
-               'fig3_vci.png', 'fig4_co_pvn.png']
+               'sr_vs_af.csv', 'sr_vs_af.md', 'table3.csv', 'table3.md',
+               'fig1_gamma.png', 'fig2_rr_density.png', 'fig3_vci.png', 'fig4_co_pvn.png']
 
 
 @pytest.fixture(scope='module')
@@ -44,7 +45,7 @@ def test_study_prints_tables_headline_convergence(study_run):
 
 def test_study_writes_every_file(study_dir):
     assert sorted(p.name for p in study_dir.iterdir()) == sorted(STUDY_FILES)
-    for name in ('fig3_vci.png', 'fig4_co_pvn.png'):
+    for name in ('fig1_gamma.png', 'fig2_rr_density.png', 'fig3_vci.png', 'fig4_co_pvn.png'):
         assert (study_dir / name).read_bytes()[:4] == b'\x89PNG'
 
 
@@ -95,6 +96,24 @@ def test_study_physiology_sanity(study_dir):
     # AF runs have irregular RR: beat SD of CO well above zero; SR beats identical
     assert doc['af']['SHR']['1']['CO']['sd'] > 0.1
     assert doc['sr']['1']['CO']['sd'] < 1e-3 * doc['sr']['1']['CO']['mean']
+
+
+def test_study_table3_and_sr_vs_af(study_dir, study_run):
+    doc = json.loads((study_dir / 'results.json').read_text())
+    t3 = doc['table3']
+    assert list(t3) == [f'{s} {m} MET' for s in ('SHR', 'HHR') for m in '1468']
+    assert t3['SHR 1 MET']['target']['gamma_hz'] == pytest.approx(6.7143, abs=1e-4)
+    assert t3['HHR 8 MET']['target']['sigma_s'] == pytest.approx(0.09, abs=1e-9)
+    # the kept beats have the run's mean rate; 60 beats: mean within a few %
+    for name, row in t3.items():
+        assert row['achieved']['n'] == 60
+        assert row['achieved']['mu_s'] == pytest.approx(row['target']['mu_s'], rel=0.1), name
+    rows = list(csv.DictReader(open(study_dir / 'sr_vs_af.csv')))
+    co = rows[RESULT_KEYS.index('CO')]
+    assert float(co['1MET_SR_mean']) == pytest.approx(doc['sr']['1']['CO']['mean'])
+    assert float(co['8MET_AF_mean']) == pytest.approx(doc['af']['SHR']['8']['CO']['mean'])
+    text = study_run[1]
+    assert "Table 3, target and achieved" in text and 'Sinus rhythm vs AF' in text
 
 
 def test_study_tables(study_dir):
@@ -181,3 +200,27 @@ def test_worker_failure_is_reported_and_workers_stop():
     with pytest.raises(RunFailed, match="run 'bad' failed"):
         run_many([good, bad], jobs=2)
     # the conftest session fixture fails the run if a worker process were left behind
+
+
+def test_study_variants_report_vci_ranges(tmp_path):
+    """--variants: the AF runs again with every study variant of the fitted-variants file; each VCI
+    gets its range, which contains every variant's VCI, and Fig 3 gets error bars."""
+    from af_hemo_ros.model.calibration import load_fitted_variants
+    fitted = load_fitted_variants()
+    out = tmp_path / 'variants'
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(['study', '--beats', '30', '--warmup', '5', '--jobs', '2', '--quiet', '--variants',
+                     '--out', str(out)]) == 0
+    doc = json.loads((out / 'results.json').read_text())
+    names = doc['variants']['variants']
+    assert names[0] == doc['meta']['model_variant'] and set(names[1:]) <= set(fitted['study_variants'])
+    assert len(names) == len(set(fitted['study_variants']) | {names[0]})
+    for k in RESULT_KEYS:
+        for g in '468':
+            cell = doc['variants']['vci'][k][g]
+            values = [v for v in cell['values'].values() if v is not None]
+            assert cell['min'] == pytest.approx(min(values)) and cell['max'] == pytest.approx(max(values))
+            assert cell['min'] <= doc['vci'][k][g] <= cell['max']
+    assert (out / 'vci_variants.md').exists() and 'VCI across structural model variants' in printed.getvalue()
+    assert len(doc['runs']) == 12 + 8 * (len(names) - 1)

@@ -144,3 +144,55 @@ def fig4_co_pvn(vci: dict, af: dict, path) -> Path:
         bottom.set_xlabel('exercise [METs]')
         bottom.set_xticks(mets)
     return _save(fig, path)
+
+
+def fig2_rr_density(rr_by_run: dict, rows: dict, path) -> Path:
+    """Fig 2: probability density of the RR intervals of each AF run (histogram) with the EMG
+    density of the run's Table 3 mu, sigma, gamma overlaid. One panel per series (SHR, HHR)."""
+    import numpy as np
+    from af_hemo_ros.analysis.rr_stats import emg_pdf
+    fig = Figure(figsize=(11, 4.8), constrained_layout=True)
+    axes = fig.subplots(1, 2, sharey=True)
+    colours = ['tab:blue', 'tab:green', 'tab:orange', 'tab:red']
+    for ax, series in zip(axes, ('SHR', 'HHR')):
+        names = [n for n in rr_by_run if n.startswith(series)]
+        for colour, name in zip(colours, names):
+            hr, rr = rr_by_run[name]
+            rr = np.asarray(rr, dtype=float)
+            edges = np.arange(0.2, 2.0 + 1e-9, 0.02)
+            dens, _ = np.histogram(rr, bins=edges, density=True)
+            ax.stairs(dens, edges, color=colour, alpha=0.6, fill=True, label=f'{name} ({hr:g} bpm): simulated')
+            t = rows[name]['target']
+            x = np.linspace(0.2, 2.0, 600)
+            ax.plot(x, emg_pdf(x, t['mu_g_s'], t['sigma_g_s'], t['gamma_hz']), color=colour, lw=1.6,
+                    label=f'EMG mu={t["mu_s"]:.3f} s, sigma={t["sigma_s"]:.3f} s, gamma={t["gamma_hz"]:.2f} Hz')
+        ax.set_xlim(0.2, 1.9)
+        ax.set_xlabel('RR [s]')
+        ax.set_title(f'AF, {series}', fontsize=10)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel('probability density [1/s]')
+    fig.suptitle('RR probability density of each AF run (bars) and the EMG density of Table 3 (lines)',
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def fig1_gamma(rows: dict, path) -> Path:
+    """The paper's Fig 1 without the long-term AF database points: gamma = -9.2 RR + 14.6 and each
+    AF run's gamma, target (Table 3) and as realised."""
+    import numpy as np
+    from af_hemo_ros.analysis.rr_stats import gamma_law_hz
+    fig = Figure(figsize=(7, 5), constrained_layout=True)
+    ax = fig.subplots()
+    x = np.linspace(0.3, 1.0, 50)
+    ax.plot(x, gamma_law_hz(x), 'k-', label='gamma = -9.2 RR + 14.6 (paper, Fig 1)')
+    for series, marker in (('SHR', 'o'), ('HHR', 's')):
+        names = [n for n in rows if n.startswith(series)]
+        ax.plot([rows[n]['target']['mu_s'] for n in names], [rows[n]['target']['gamma_hz'] for n in names],
+                marker, mfc='none', mec='black', ms=9, ls='none', label=f'{series}: target (Table 3)')
+        ax.plot([rows[n]['achieved']['mu_s'] for n in names], [rows[n]['achieved']['gamma_hz'] for n in names],
+                marker, color='tab:red', ms=5, ls='none', label=f'{series}: realised (mean RR, moment gamma)')
+    ax.set_xlabel('mean RR [s]')
+    ax.set_ylabel('gamma [Hz]')
+    ax.legend(fontsize=8)
+    ax.set_title('Exponential rate of the AF RR intervals against the mean RR', fontsize=10)
+    return _save(fig, path)

@@ -56,6 +56,7 @@ class RunSpec:
     overrides: tuple = ()     # ((parameter name, factor), ...)
     rtol: float | None = None  # integrator tolerance; None = STUDY_RTOL
     af_cv: float = AF_CV      # AF irregularity: SD/mean of the RR intervals (cohort patients vary it)
+    variant: str | None = None  # structural model variant (model/calibration.py); None = the shipped set
 
     def check(self) -> None:
         if self.rhythm not in RHYTHMS:
@@ -159,6 +160,9 @@ def rr_series_for(spec: RunSpec) -> np.ndarray:
 
 def build_parameters(spec: RunSpec, base=None):
     from af_hemo_ros.model import default_parameters, parameters_at_met
+    if base is None and spec.variant is not None:
+        from af_hemo_ros.model.calibration import variant_parameters
+        base = variant_parameters(spec.variant)
     p = parameters_at_met(default_parameters() if base is None else base, spec.met)
     if spec.overrides:
         p = p.replace(**{name: getattr(p, name) * float(f) for name, f in spec.overrides})

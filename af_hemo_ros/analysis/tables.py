@@ -207,3 +207,78 @@ def summary_table(summary: dict, title: str) -> Table:
     csv_rows = [[v.key, v.unit, float(summary[v.key]['mean']), float(summary[v.key]['sd']), v.sd_kind]
                 for v in VARIABLES]
     return Table(title, header, rows, csv_header, csv_rows)
+
+
+def table3_table(rows: dict[str, dict]) -> Table:
+    """The paper's Table 3 as realised: target and achieved mu, sigma, gamma of every AF run
+    (analysis/rr_stats.py: achieved gamma by the EMG method of moments)."""
+    header = ['run', 'HR [bpm]', 'mu [s] target', 'achieved', 'sigma [s] target', 'achieved',
+              'gamma [Hz] target', 'achieved', 'beats']
+    csv_header = ['run', 'hr_bpm', 'mu_target_s', 'mu_achieved_s', 'sigma_target_s', 'sigma_achieved_s',
+                  'gamma_target_hz', 'gamma_achieved_hz', 'skewness_achieved', 'beats']
+    out, csv_rows = [], []
+    f4 = lambda x: 'n/a' if not math.isfinite(x) else f'{x:.4f}'
+    for name, r in rows.items():
+        t, a = r['target'], r['achieved']
+        out.append([name, f'{r["hr_bpm"]:g}', f4(t['mu_s']), f4(a['mu_s']), f4(t['sigma_s']), f4(a['sigma_s']),
+                    f4(t['gamma_hz']), f4(a['gamma_hz']), str(a['n'])])
+        csv_rows.append([name, r['hr_bpm'], t['mu_s'], a['mu_s'], t['sigma_s'], a['sigma_s'], t['gamma_hz'],
+                         a['gamma_hz'], a['skewness'], a['n']])
+    notes = ['target: mu = 60/HR, sigma = 0.24 mu, gamma = -9.2 mu + 14.6 Hz (the paper\'s Table 3); '
+             'achieved: over the kept beats of the run; gamma from the sample skewness '
+             '(EMG method of moments: gamma = 1 / (sd (skew/2)^(1/3))).']
+    return Table('AF RR intervals: the paper\'s Table 3, target and achieved', header, out, csv_header, csv_rows, notes)
+
+
+def sr_af_table(sr: dict, af_shr: dict) -> Table:
+    """Sinus rhythm vs AF at the same mean heart rates (SR and SHR: 70/90/110/130 bpm), per MET:
+    SR mean, AF mean ± SD and AF vs SR in %."""
+    header = ['variable']
+    csv_header = ['variable', 'unit']
+    for m in MET_LEVELS:
+        hr = series_hr_bpm('SR', m)
+        header += [f'{_met_label(m)} ({hr:g}) SR', 'AF', 'AF vs SR %']
+        csv_header += [f'{m}MET_SR_mean', f'{m}MET_AF_mean', f'{m}MET_AF_sd', f'{m}MET_AF_vs_SR_pct']
+    rows, csv_rows = [], []
+    for k in RESULT_KEYS:
+        row, crow = [_row_label(k)], [k, BY_KEY[k].unit]
+        for m in MET_LEVELS:
+            s, a = float(sr[m][k]['mean']), af_shr[m][k]
+            diff = 100.0 * (float(a['mean']) - s) / s if s != 0 else math.nan
+            row += [fmt_value(k, s), fmt_mean_sd(k, a), 'n/a' if not math.isfinite(diff) else f'{diff:+.1f}']
+            crow += [s, float(a['mean']), float(a['sd']), diff]
+        rows.append(row)
+        csv_rows.append(crow)
+    notes = ['SR: constant RR, active atria; AF: irregular (EMG) RR at the same mean rate, passive atria '
+             '(the SHR series). SD as in the AF table.']
+    return Table('Sinus rhythm vs AF at the same mean heart rate, per exercise level', header, rows,
+                 csv_header, csv_rows, notes)
+
+
+def vci_variants_table(variants: dict, main_vci: dict) -> Table:
+    """Per VCI: the shipped model's value and its range [min, max] across the structural model
+    variants (``af-hemo study --variants``), with in how many variants it is relevant."""
+    names = variants['variants']
+    n = len(names)
+    spread = variants['vci']
+    header = ['variable'] + [f'VCI_{g} [min, max] (relevant)' for g in EXERCISE_GRADES]
+    csv_header = ['variable'] + [f'VCI_{g}_{s}' for g in EXERCISE_GRADES
+                                 for s in ('shipped', 'min', 'max', 'relevant_count')]
+    csv_header += [f'VCI_{g}_{v}' for g in EXERCISE_GRADES for v in names]
+    f2 = lambda x: 'n/a' if x is None or not math.isfinite(x) else f'{x:.2f}'
+    rows, csv_rows = [], []
+    for k in RESULT_KEYS:
+        cells, crow = [], [k]
+        for g in EXERCISE_GRADES:
+            e = spread[k][g]
+            robust = e['relevant_count'] in (0, n)
+            cell = f'{f2(main_vci[k][g])} [{f2(e["min"])}, {f2(e["max"])}] ({e["relevant_count"]}/{n})'
+            cells.append(cell if robust else f'**{cell}**')
+            crow += [float(main_vci[k][g]), float(e['min']), float(e['max']), int(e['relevant_count'])]
+        crow += [float(spread[k][g]['values'][v]) for g in EXERCISE_GRADES for v in names]
+        rows.append([_row_label(k)] + cells)
+        csv_rows.append(crow)
+    notes = [f'{n} model variants ({", ".join(names)}; the first is the shipped set), each fitted on the '
+             'SR columns of Table 2, with a cross-validated error within 1.5x of the best (docs/model.md). '
+             '(k/n) = in how many variants the VCI is relevant; bold = the variants disagree on relevance.']
+    return Table('VCI across structural model variants', header, rows, csv_header, csv_rows, notes)

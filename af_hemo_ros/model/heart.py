@@ -55,8 +55,8 @@ def atrial_activation(t, t_onset, T_pww):
 
 
 # indices of the timing vector the compiled core reads (simulator.Simulator._timing_vector)
-TIMING_T_VCP, TIMING_T_VRP, TIMING_T_PWB, TIMING_T_PWW, TIMING_K, TIMING_K_A = range(6)
-N_TIMING = 6
+TIMING_T_VCP, TIMING_T_VRP, TIMING_T_PWB, TIMING_T_PWW, TIMING_K, TIMING_K_A, TIMING_K_W = range(7)
+N_TIMING = 7
 
 
 @njit(cache=True, error_model='numpy')
@@ -65,12 +65,12 @@ def activation_durations(rr_t, timing):
 
     rr_t is the RR that sets the durations (the beat's own RR, or the running mean RR; see
     Parameters.timing_rr). Ventricles: T = T_1s·rr_t^k; P-wave: lead = (1 s - T_pwb_1s)·rr_t^k_a
-    before the next ventricular onset, width = T_pww_1s·rr_t^k_a.
+    before the next ventricular onset, width = T_pww_1s·rr_t^k_w.
     """
     sv = rr_t ** timing[TIMING_K]
-    sa = rr_t ** timing[TIMING_K_A]
     return (timing[TIMING_T_VCP] * sv, timing[TIMING_T_VRP] * sv,
-            (1.0 - timing[TIMING_T_PWB]) * sa, timing[TIMING_T_PWW] * sa)
+            (1.0 - timing[TIMING_T_PWB]) * rr_t ** timing[TIMING_K_A],
+            timing[TIMING_T_PWW] * rr_t ** timing[TIMING_K_W])
 
 
 def ventricular_timing(rr_s: float, T_vcp_1s: float, T_vrp_1s: float,

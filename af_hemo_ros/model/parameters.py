@@ -3,14 +3,13 @@
 Every field is one physical constant of the Korakianitis & Shi (K&S) model
 (/work/shared/spec/model.md §2). Defaults are the K&S values with A2017's 1-MET changes
 (C_sas, C_sat, R_sar, R_scp, R_pcp); the *shipped* default (:func:`default_parameters`) is
-the calibrated resting set in ``data/resting_calibrated.yaml``.
+the calibrated resting set in ``config/resting_calibrated.yaml`` (its one home).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields
-from importlib import resources
 from pathlib import Path
 
 import yaml
@@ -71,12 +70,15 @@ class Parameters:
     T_pwb_1s: float = quantity(0.92, 's')
     """Atrial P-wave onset at RR = 1 s; onset = RR - (1 s - T_pwb_1s)·(RR/1 s)^atrial_timing_exponent."""
     T_pww_1s: float = quantity(0.09, 's')
-    """Atrial P-wave duration at RR = 1 s; T_pww = T_pww_1s·(RR/1 s)^atrial_timing_exponent."""
+    """Atrial P-wave duration at RR = 1 s; T_pww = T_pww_1s·(RR/1 s)^atrial_width_exponent."""
     timing_exponent: float = quantity(0.5, '')
     """Exponent k (dimensionless) of the ventricular timing law T = T_1s·(RR/1 s)^k (0.5:
     sqrt/Bazett-like, model.md §1.1 [D]; 1: proportional to RR)."""
     atrial_timing_exponent: float = quantity(0.5, '')
-    """Exponent k_a of the P-wave lead and width, (RR/1 s)^k_a (0: fixed in seconds)."""
+    """Exponent k_a of the P-wave lead before the ventricular onset, (RR/1 s)^k_a (0: fixed in
+    seconds)."""
+    atrial_width_exponent: float = quantity(0.5, '')
+    """Exponent k_w of the P-wave width, (RR/1 s)^k_w (0: fixed in seconds)."""
     timing_rr: str = 'beat'
     """RR that sets the activation durations: 'beat' (the current beat's RR) or 'running_mean'
     (an exponential running mean over timing_rr_beats beats, the current one included)."""
@@ -255,7 +257,7 @@ def validate(p: Parameters) -> None:
         raise ValueError('parameter theta_max_healthy_deg must be in (theta_min_deg, 90]')
     if not 0.0 < p.T_pwb_1s < 1.0:
         raise ValueError(f'parameter T_pwb_1s must be in (0, 1) s, got {p.T_pwb_1s!r}')
-    for name in ('timing_exponent', 'atrial_timing_exponent'):
+    for name in ('timing_exponent', 'atrial_timing_exponent', 'atrial_width_exponent'):
         if not 0.0 <= getattr(p, name) <= 1.0:
             raise ValueError(f'parameter {name} must be in [0, 1], got {getattr(p, name)!r}')
     if not 1.0 <= p.timing_rr_beats <= 10000.0:
@@ -264,33 +266,57 @@ def validate(p: Parameters) -> None:
         raise ValueError('parameters T_vcp_1s + T_vrp_1s must be < 1 s')
 
 
-def load_parameters(path) -> Parameters:
-    """Load a parameter YAML (a mapping name: value; missing names keep the K&S/1-MET default)."""
+def load_parameter_file(path) -> tuple[Parameters, dict]:
+    """(Parameters, provenance mapping) of a parameter YAML ({} when it has no provenance)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'parameter file not found: {path}')
     with open(path) as f:
         data = yaml.safe_load(f) or {}
+    provenance = {}
     if isinstance(data, dict) and 'parameters' in data:
+        provenance = data.get('provenance') or {}
         data = data['parameters']
-    return Parameters.from_dict(data)
+    return Parameters.from_dict(data), provenance
 
 
-def save_parameters(p: Parameters, path, header: str | None = None) -> None:
-    """Write every field to YAML (with an optional comment header)."""
-    text = yaml.safe_dump({'parameters': p.to_dict()}, sort_keys=False)
+def load_parameters(path) -> Parameters:
+    """Load a parameter YAML (a mapping name: value, or {parameters: ..., provenance: ...};
+    missing names keep the K&S/1-MET default)."""
+    return load_parameter_file(path)[0]
+
+
+def save_parameters(p: Parameters, path, header: str | None = None, provenance: dict | None = None) -> None:
+    """Write every field to YAML (with an optional comment header and provenance mapping)."""
+    doc = {'parameters': p.to_dict()}
+    if provenance:
+        doc['provenance'] = provenance
+    text = yaml.safe_dump(doc, sort_keys=False)
     if header:
         text = ''.join(f'# {line}\n' for line in header.splitlines()) + text
     Path(path).write_text(text)
 
 
+def default_parameter_path() -> Path:
+    """config/resting_calibrated.yaml, the one home of the shipped calibrated set.
+
+    Found next to the package in a source tree or editable install (<repo>/config/), or in the
+    data directory of an installed package (<prefix>/share/af_hemo_ros/config/, where setup.py
+    puts config/*.yaml for pip and colcon installs)."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2] / 'config' / DEFAULT_PARAMETER_FILE]
+    candidates += [parent / 'share' / 'af_hemo_ros' / 'config' / DEFAULT_PARAMETER_FILE for parent in here.parents]
+    import sys
+    candidates.append(Path(sys.prefix) / 'share' / 'af_hemo_ros' / 'config' / DEFAULT_PARAMETER_FILE)
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise FileNotFoundError(f'{DEFAULT_PARAMETER_FILE} not found (looked in: {", ".join(map(str, candidates[:2]))} ...)')
+
+
 def default_parameters() -> Parameters:
-    """The shipped calibrated resting (1 MET) parameter set."""
-    ref = resources.files('af_hemo_ros.model') / 'data' / DEFAULT_PARAMETER_FILE
-    with resources.as_file(ref) as path:
-        if Path(path).is_file():
-            return load_parameters(path)
-    return Parameters()
+    """The shipped calibrated resting (1 MET) parameter set (config/resting_calibrated.yaml)."""
+    return load_parameters(default_parameter_path())
 
 
 def ks_parameters() -> Parameters:

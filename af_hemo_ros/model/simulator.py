@@ -269,7 +269,7 @@ class Simulator:
     def _timing_vector(p: Parameters) -> np.ndarray:
         # order: heart.TIMING_* indices
         return np.array([p.T_vcp_1s, p.T_vrp_1s, p.T_pwb_1s, p.T_pww_1s, p.timing_exponent,
-                         p.atrial_timing_exponent])
+                         p.atrial_timing_exponent, p.atrial_width_exponent])
 
     def _timing_rr(self, rr: np.ndarray) -> np.ndarray:
         """The RR that sets each beat's activation durations (Parameters.timing_rr): the beat's own,

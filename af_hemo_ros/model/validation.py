@@ -25,6 +25,10 @@ MEASURE_BEATS = 20
 VALIDATION_RTOL = 1e-5
 SR_LEVELS = (1, 4, 6, 8)
 RESTING_HR_BPM = 70.0
+# the paper's rest -> 8 METs response in SR (study.md, under Table 2) [% change]
+PAPER_TREND_PERCENT = {'P_sas_syst': 43.0, 'P_sas_dias': 19.0, 'CO': 160.0}
+TREND_TOLERANCE_PP = 5.0
+GOAL_WITHIN_5 = 60          # issue 11: >= 60 of 64 entries within +/-5 %, none beyond +/-10 %
 
 
 @lru_cache(maxsize=1)
@@ -67,6 +71,16 @@ def percent_errors(result: dict) -> dict:
                   for k in RESULT_KEYS} for met in result['sr']}
 
 
+def trend_check(result: dict) -> dict:
+    """{var: {'ours': %, 'paper': %, 'ok': bool}} of the rest -> 8 METs change of systolic and
+    diastolic P_sas and CO, against the paper's +43 / +19 / +160 % (within 5 percentage points)."""
+    out = {}
+    for k, paper in PAPER_TREND_PERCENT.items():
+        ours = 100.0 * (result['sr']['8'][k]['mean'] / result['sr']['1'][k]['mean'] - 1.0)
+        out[k] = {'ours': ours, 'paper': paper, 'ok': abs(ours - paper) <= TREND_TOLERANCE_PP}
+    return out
+
+
 def format_report(result: dict) -> str:
     err = percent_errors(result)
     lines = ['Sinus rhythm, steady state, constant RR (Anselmino et al. 2017, Table 2)', '']
@@ -90,6 +104,16 @@ def format_report(result: dict) -> str:
     total = len(RESULT_KEYS) * len(SR_LEVELS)
     lines.append('')
     lines.append(f'{n_within}/{total} entries within +/-5 %; largest |difference| {worst:.1f} %')
+    goal = n_within >= GOAL_WITHIN_5 and worst <= 10.0
+    lines.append(f'goal (>= {GOAL_WITHIN_5}/{total} within +/-5 %, none beyond +/-10 %): '
+                 f'{"met" if goal else "NOT met"}')
+    lines.append('')
+    lines.append(f'rest -> 8 METs (paper\'s in-vivo trend check; ours within +/-{TREND_TOLERANCE_PP:g} '
+                 'percentage points of the paper):')
+    names = {'P_sas_syst': 'systolic P_sas', 'P_sas_dias': 'diastolic P_sas', 'CO': 'cardiac output'}
+    for k, t in trend_check(result).items():
+        lines.append(f'  {names[k]:<16} ours {t["ours"]:+6.1f} %   paper {t["paper"]:+6.1f} %   '
+                     f'{"ok" if t["ok"] else "OFF"} ({t["ours"] - t["paper"]:+.1f} pp)')
     lines.append('beats to steady state: ' + ', '.join(
         f'{m} MET: {result["beats_to_steady_state"][str(m)]}' for m in SR_LEVELS))
     return '\n'.join(lines)
@@ -111,6 +135,8 @@ def run(args) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(
             {'sr': result['sr'], 'paper': result['paper'],
-             'beats_to_steady_state': result['beats_to_steady_state']}, indent=2))
+             'beats_to_steady_state': result['beats_to_steady_state'],
+             'percent_errors': percent_errors(result), 'trend_rest_to_8_met_percent': trend_check(result)},
+            indent=2))
         print(f'wrote {args.json}')
     return 0
