@@ -13,12 +13,14 @@ from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL
 
 BEATS = 150
 SEED = 1
-# Measured at BEATS = 150 (seed 1, rtol 3e-4): max |dVCI| 0.00333 (P_la,ed at 4 METs), median
-# 9.3e-5, 48/48 relevance marks equal, identical in three runs (every level change lands exactly
-# after warm-up + beats: the example holds the stream at the boundary). The nearest study VCI is
-# 0.0086 from a relevance threshold (P_la,ed at 6 METs, 0.8586; there |dVCI| was 0.00021).
-MAX_ABS_DVCI = 0.004
+# Measured at BEATS = 150 (seed 1, rtol 3e-4) with the set calibrated on all of Table 2
+# (variant C): max |dVCI| 0.0097 at P_sas,dias 8 METs, median 1.7e-4, 48/48 relevance marks
+# equal. That VCI is ~11, a ratio over a 1.2 mmHg HHR change, so the per-beat spread of the two
+# integrations is amplified ~10x there: the bound is on |dVCI| / max(1, VCI) (0.0009 there; the
+# previous model's largest, 0.0033 at a VCI near 1, is what the 0.004 below was set from).
+MAX_REL_DVCI = 0.004
 MEDIAN_ABS_DVCI = 0.0002
+NEAREST_THRESHOLD_DVCI = 0.001
 
 
 def load_example():
@@ -50,11 +52,15 @@ def test_every_level_records_the_study_rr_series(comparison):
 
 
 def test_recorded_vcis_equal_the_study_within_the_warmup_transient(comparison):
+    from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW
     a = comparison['agreement']
     assert a['compared'] == 48
-    assert a['max_abs_diff'] < MAX_ABS_DVCI, a
+    study, rec = comparison['study']['vci'], comparison['recording']['vci']
+    cells = [(k, g) for k in study for g in study[k]]
+    rel = max(abs(rec[k][g] - study[k][g]) / max(1.0, abs(study[k][g])) for k, g in cells)
+    assert rel < MAX_REL_DVCI, a
     assert a['median_abs_diff'] < MEDIAN_ABS_DVCI, a
     assert a['relevance_equal'] == a['compared'], a
-    # where the margin is smallest (P_la,ed at 6 METs, 0.0086 from 0.85) the two agree closely
-    study, rec = comparison['study']['vci'], comparison['recording']['vci']
-    assert abs(rec['P_laed']['6'] - study['P_laed']['6']) < 0.001
+    # where the study's VCI is nearest a relevance threshold the two agree closely
+    k, g = min(cells, key=lambda c: min(abs(study[c[0]][c[1]] - t) for t in (RELEVANT_HIGH, RELEVANT_LOW)))
+    assert abs(rec[k][g] - study[k][g]) < NEAREST_THRESHOLD_DVCI, (k, g)

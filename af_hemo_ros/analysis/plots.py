@@ -108,7 +108,7 @@ def fig3_vci(vci: dict, af: dict, path, ranges: dict | None = None) -> Path:
                               mfc=face, mfcalt=alt, label=t))
     if ranges:
         handles.append(Line2D([], [], color='tab:blue', lw=2.0, label='range across model variants'))
-    fig.legend(handles=handles, loc='outside lower center', fontsize=9, ncol=len(handles), frameon=False,
+    fig.legend(handles=handles, loc='outside lower center', fontsize=9, ncol=3 if ranges else 4, frameon=False,
                title='marker: left half = SHR, right half = HHR; black = rises from rest, white = falls',
                title_fontsize=9)
     axes[-1].set_xticks(x)

@@ -31,7 +31,7 @@ from af_hemo_ros.analysis.runner import (
 )
 from af_hemo_ros.analysis.statistics import worst_drift
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS, series_hr_bpm
-from af_hemo_ros.analysis.vci import compute_vci, directions, headline, is_relevant
+from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, compute_vci, directions, headline, is_relevant
 
 DEFAULT_BEATS = 5000
 DEFAULT_SEED = 1
@@ -99,7 +99,9 @@ def variant_spread(results, main_vci: dict, main_variant: str, names) -> dict:
             finite = [x for x in vals.values() if math.isfinite(x)]
             spread[var][g] = {'values': vals, 'min': min(finite) if finite else math.nan,
                               'max': max(finite) if finite else math.nan,
-                              'relevant_count': sum(is_relevant(x) for x in vals.values())}
+                              'relevant_count': sum(is_relevant(x) for x in vals.values()),
+                              'more_shr_count': sum(x >= RELEVANT_HIGH for x in finite),
+                              'more_hhr_count': sum(x <= RELEVANT_LOW for x in finite)}
     return {'variants': list(per), 'vci': spread}
 
 

@@ -256,14 +256,15 @@ def sr_af_table(sr: dict, af_shr: dict) -> Table:
 
 
 def vci_variants_table(variants: dict, main_vci: dict) -> Table:
-    """Per VCI: the shipped model's value and its range [min, max] across the structural model
-    variants (``af-hemo study --variants``), with in how many variants it is relevant."""
+    """Per VCI: the shipped model's value, its range [min, max] across the structural model
+    variants (``af-hemo study --variants``) and in how many variants it reads "changes more with
+    the slower resting HR" (VCI >= 1.15) / "with the higher" (<= 0.85); bold where they disagree."""
     names = variants['variants']
     n = len(names)
     spread = variants['vci']
-    header = ['variable'] + [f'VCI_{g} [min, max] (relevant)' for g in EXERCISE_GRADES]
+    header = ['variable'] + [f'VCI_{g} [min, max] (SHR / HHR of {n})' for g in EXERCISE_GRADES]
     csv_header = ['variable'] + [f'VCI_{g}_{s}' for g in EXERCISE_GRADES
-                                 for s in ('shipped', 'min', 'max', 'relevant_count')]
+                                 for s in ('shipped', 'min', 'max', 'more_shr_count', 'more_hhr_count')]
     csv_header += [f'VCI_{g}_{v}' for g in EXERCISE_GRADES for v in names]
     f2 = lambda x: 'n/a' if x is None or not math.isfinite(x) else f'{x:.2f}'
     rows, csv_rows = [], []
@@ -271,14 +272,16 @@ def vci_variants_table(variants: dict, main_vci: dict) -> Table:
         cells, crow = [], [k]
         for g in EXERCISE_GRADES:
             e = spread[k][g]
-            robust = e['relevant_count'] in (0, n)
-            cell = f'{f2(main_vci[k][g])} [{f2(e["min"])}, {f2(e["max"])}] ({e["relevant_count"]}/{n})'
+            hi, lo = e['more_shr_count'], e['more_hhr_count']
+            robust = n in (hi, lo) or hi + lo == 0
+            cell = f'{f2(main_vci[k][g])} [{f2(e["min"])}, {f2(e["max"])}] ({hi} / {lo})'
             cells.append(cell if robust else f'**{cell}**')
-            crow += [float(main_vci[k][g]), float(e['min']), float(e['max']), int(e['relevant_count'])]
+            crow += [float(main_vci[k][g]), float(e['min']), float(e['max']), int(hi), int(lo)]
         crow += [float(spread[k][g]['values'][v]) for g in EXERCISE_GRADES for v in names]
         rows.append([_row_label(k)] + cells)
         csv_rows.append(crow)
     notes = [f'{n} model variants ({", ".join(names)}; the first is the shipped set), each fitted on the '
              'SR columns of Table 2, with a cross-validated error within 1.5x of the best (docs/model.md). '
-             '(k/n) = in how many variants the VCI is relevant; bold = the variants disagree on relevance.']
+             f'(a / b) = in a of the {n} variants the VCI is >= 1.15 (changes more with the slower resting HR), '
+             'in b <= 0.85 (more with the higher); bold = the variants disagree on the reading.']
     return Table('VCI across structural model variants', header, rows, csv_header, csv_rows, notes)
