@@ -175,7 +175,8 @@ def test_timing_law_exponents(base):
     onset, w = atrial_timing(0.5, 0.91, 0.09, 0.5, rr_timing_s=0.64)
     assert onset == pytest.approx(0.5 - 0.09 * 0.8) and w == pytest.approx(0.09 * 0.8)
     # the atrial exponent changes sinus rhythm (active atria), not AF (passive atria)
+    sqrt_law = base.replace(atrial_timing_exponent=0.5, atrial_width_exponent=0.5)
     fixed = base.replace(atrial_timing_exponent=0.0, atrial_width_exponent=0.0)
-    sr = [Simulator(p, atria_active=True).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
-    af = [Simulator(p, atria_active=False).run_beats([0.5] * 5)['p_lved'][-1] for p in (base, fixed)]
+    sr = [Simulator(p, atria_active=True).run_beats([0.5] * 5)['p_lved'][-1] for p in (sqrt_law, fixed)]
+    af = [Simulator(p, atria_active=False).run_beats([0.5] * 5)['p_lved'][-1] for p in (sqrt_law, fixed)]
     assert sr[0] != sr[1] and af[0] == af[1]
