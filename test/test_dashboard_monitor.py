@@ -67,6 +67,10 @@ def test_only_the_page_files_are_served(served):
 
 def test_page_shows_live_numerics_and_waveforms(page):
     hr = page.locator('#hr-beat')
+    # both patients listed and /virtual_patient shown (the page switches to it once it appears)
+    page.wait_for_function("() => document.querySelectorAll('#patient-select option').length === 2 "
+                           "&& document.getElementById('patient-select').value === '/virtual_patient'",
+                           timeout=30000)
     # the first beat arrives within a beat or two of connecting
     page.wait_for_function("() => document.getElementById('hr-beat').textContent !== '--'", timeout=20000)
     first = hr.text_content()
