@@ -168,8 +168,11 @@ def test_sigterm_finishes_a_complete_bag(tmp_path, patient):
     prov = reader.provenance()
     assert prov['seed'] == '11' and prov['model_version'] == '9.9' and prov['source_node'] == NODE
     assert prov['parameters_yaml'] == 'e_lv_max: 2.5\n' and 'recorder_node' in prov['command_line']
-    with open(reader.files[0], 'rb') as f:  # the channel carries the publisher's offered QoS
-        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    channels = {}    # the channel carries the publisher's offered QoS (in whichever file the
+    for path in reader.files:    # latched info first reached: a busy machine can split before)
+        with open(path, 'rb') as f:
+            for c in make_reader(f).get_summary().channels.values():
+                channels.setdefault(c.topic, c)
     assert 'durability: transient_local' in channels['/fake_patient/info'].metadata['offered_qos_profiles']
 
 
