@@ -6,7 +6,6 @@ Prints one line ``af-hemo bridge: Foxglove WebSocket server on ws://HOST:PORT`` 
 from __future__ import annotations
 
 import argparse
-import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -65,13 +64,3 @@ def run(args: argparse.Namespace) -> int:
             executor.shutdown(timeout_sec=5.0)
             rclpy.try_shutdown(context=context)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='af-hemo bridge')
-    add_arguments(parser)
-    try:
-        return run(parser.parse_args(argv))
-    except CliError as exc:
-        print(f'af-hemo bridge: error: {exc}', file=sys.stderr)
-        return 2

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import sys
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -120,13 +119,3 @@ def run(args: argparse.Namespace) -> int:
         httpd.shutdown()
         httpd.server_close()
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='af-hemo monitor')
-    add_arguments(parser)
-    try:
-        return run(parser.parse_args(argv))
-    except CliError as exc:
-        print(f'af-hemo monitor: error: {exc}', file=sys.stderr)
-        return 2
