@@ -204,10 +204,14 @@ def test_sigkill_leaves_an_analysable_bag(tmp_path, patient):
 
 
 def test_duration_stops_by_itself_and_bad_name_is_refused(tmp_path, patient):
-    proc = start_recorder(tmp_path, '--duration', '4')  # room for DDS discovery under load
-    out, err = proc.communicate(timeout=20)
+    # the duration counts from the first recorded message, so discovery time cannot eat it
+    proc = start_recorder(tmp_path, '--duration', '2')
+    out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
-    assert len(list(RecordingReader(str(tmp_path / 'live')).messages())) > 0
+    reader = RecordingReader(str(tmp_path / 'live'))
+    topics = {message.topic for message in reader.messages()}
+    assert {f'{NODE}/state', f'{NODE}/info'} <= topics, topics
+    assert not reader.warnings
     bad = subprocess.run([sys.executable, '-m', 'af_hemo_ros.ros.recorder_node', '--out', str(tmp_path),
                           '--name', '../escape'], capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and 'invalid recording name' in bad.stderr and 'Traceback' not in bad.stderr

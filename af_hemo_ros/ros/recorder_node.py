@@ -9,7 +9,8 @@ recorder does). The first ``~/info`` message adds the patient's model version, s
 parameter set to the bag's provenance record.
 
 Stops cleanly — file finished, metadata.yaml written — on Ctrl-C, SIGTERM, or after
-``--duration`` seconds of wall time. One file per recording unless ``--max-bag-duration`` /
+``--duration`` seconds of wall time counted from the first recorded message (so a recorder
+started before its patient, or slowed by DDS discovery, still holds S seconds of data). One file per recording unless ``--max-bag-duration`` /
 ``--max-bag-size-mb`` ask for splits; the chunk in progress is flushed and fsync'ed every
 ``--flush-interval`` (1 s) of wall time, so a SIGKILL loses at most about that much, and the
 reader (``af-hemo analyze``, ``bag info``, ``play``, ``bag merge``) recovers the rest.
@@ -43,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--node', default='/virtual_patient', metavar='NODE',
                         help='fully qualified name of the virtual_patient node (default /virtual_patient)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
-                        help='stop after S seconds of wall time (default: until Ctrl-C / SIGTERM)')
+                        help='stop S seconds of wall time after the first recorded message (default: until Ctrl-C / SIGTERM)')
     parser.add_argument('--waveforms', action='store_true', help='also record <node>/waveforms')
     parser.add_argument('--max-bag-duration', '--split-seconds', dest='max_bag_duration', type=float,
                         default=0.0, metavar='S',
@@ -166,10 +167,15 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f'recording {recorder.path} ({", ".join(topics)}); Ctrl-C stops', flush=True)
         start = time.monotonic()
+        first_message_at = None   # the --duration clock starts with the data, not with discovery
         hinted = False
         while not stop.requested:
-            elapsed = time.monotonic() - start
-            if args.duration is not None and elapsed >= args.duration:
+            now = time.monotonic()
+            elapsed = now - start
+            if first_message_at is None and recorder.message_count:
+                first_message_at = now
+            if args.duration is not None and first_message_at is not None \
+                    and now - first_message_at >= args.duration:
                 break
             executor.spin_once(timeout_sec=0.05)
             recorder.flush_if_due()
