@@ -10,12 +10,14 @@ import json
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from af_hemo_ros import cli
-from af_hemo_ros.controllers.scenario import parse_scenario, run_once
+from af_hemo_ros.controllers.fixed_rate import FixedRateController
+from af_hemo_ros.controllers.scenario import LOCKSTEP_BEATS_AHEAD, parse_scenario, run_once
 
 RTF = 20.0
 SEED = 11
@@ -218,3 +220,20 @@ def test_documented_external_controller_is_scored(tmp_path, capsys):
     # 70 + 10 (MET - 1): 70 bpm at rest, 110 at 5 METs; the baseline keeps its rule (100 / 130)
     assert steps_ctrl[0]['HR_mean_bpm'] < steps_free[0]['HR_mean_bpm'] - 15.0
     assert steps_ctrl[1]['HR_mean_bpm'] < steps_free[1]['HR_mean_bpm'] - 10.0
+
+
+class SlowFixedRate(FixedRateController):
+    """A fixed-rate controller whose beat callback takes 0.3 s of wall time: at 20x that is
+    6 s of simulation, what a stalled process on a busy machine looks like to the loop."""
+
+    def on_beat(self, msg) -> None:
+        time.sleep(0.3)     # not synchronisation: the stall under test
+
+
+def test_a_stalled_loop_keeps_the_patient_within_two_beats(tmp_path):
+    res, beats = run(tmp_path, {'type': 'test_controllers_loop:SlowFixedRate', 'parameters': {'target_bpm': 85}},
+                     [{'met': 1, 'duration_s': 12}])
+    assert res.commands_sent > 0 and beats['rr_s'].size > 5
+    # the patient waited for the controller: never more than LOCKSTEP_BEATS_AHEAD beats past
+    # what it had seen (without the hold: one stall = 6 s of simulation unseen)
+    assert res.max_lag_s <= LOCKSTEP_BEATS_AHEAD * float(np.max(beats['rr_s'])) + 1e-6, res.max_lag_s

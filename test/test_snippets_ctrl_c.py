@@ -1,8 +1,11 @@
 """What users copy stops quietly on Ctrl-C: every rclpy snippet of README.md and docs/*.md,
 and examples/record_protocol.py, exit 0 after SIGINT without a traceback.
 
-Each program is interrupted only once it is visibly running (its node is in the ROS graph, or
-it printed the line that says where it is), so the test does not race the program's start-up.
+Each program is interrupted only once it is visibly running (its node's subscription to the
+patient's beats is in the ROS graph — its last set-up step before spinning —, or it printed the
+line that says where it is), so the test does not race the program's start-up: a SIGINT between
+create_node and create_subscription makes rclpy's handler shut the context down under the
+program (seen once under load: RCLError "context is invalid").
 """
 import re
 import signal
@@ -45,7 +48,28 @@ def ros():
 
 def test_the_docs_have_the_snippets_users_copy():
     ids = {p.id.split('-', 2)[2] for p in SNIPPETS}
+    # each has the set-up step the Ctrl-C test waits for
+    assert all(f"'{BEATS}'" in p.values[0] or f"'{SET_EXERCISE}'" in p.values[0]
+               or 'AsyncParameterClient' in p.values[0] or 'RateController' in p.values[0]
+               for p in SNIPPETS)
     assert {'watch', 'rate_response', 'coach', 'tuner'} <= ids, ids
+
+
+BEATS, SET_EXERCISE = '/virtual_patient/beat', '/virtual_patient/set_exercise'
+LAST_PARAMETER_CLIENT = '/virtual_patient/set_parameters_atomically'   # AsyncParameterClient's last
+
+
+def set_up(probe, node: str) -> bool:
+    """Has ``node`` made its last set-up step before spinning: its subscription to the beats,
+    or its set_exercise client (coach), or its parameter clients (tuner)?"""
+    if node not in probe.get_node_names():
+        return False
+    try:
+        topics = probe.get_subscriber_names_and_types_by_node(node, '/')
+        clients = probe.get_client_names_and_types_by_node(node, '/')
+    except Exception:          # the node left the graph between the calls
+        return False
+    return any(name == BEATS for name, _ in topics) or any(name in (SET_EXERCISE, LAST_PARAMETER_CLIENT) for name, _ in clients)
 
 
 @pytest.mark.parametrize('code, node', SNIPPETS)
@@ -53,8 +77,10 @@ def test_snippet_exits_0_quietly_on_ctrl_c(ros, tmp_path, code, node):
     script = tmp_path / 'snippet.py'
     script.write_text(code)
     with managed_process(['python', str(script)], cwd=tmp_path) as proc:
-        running = ros.spin_until(lambda: node in ros.probe.get_node_names() or proc.poll() is not None, 60)
-        assert running and proc.poll() is None, proc.communicate()[1]
+        running = ros.spin_until(lambda: set_up(ros.probe, node) or proc.poll() is not None, 60)
+        if not running or proc.poll() is not None:
+            proc.kill()
+            pytest.fail(f'{node} did not get going: {proc.communicate(timeout=30)[1]}')
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err

@@ -46,6 +46,11 @@ STALL_TIMEOUT_S = 30.0   # wall time without a beat before a run is abandoned
 START_RTF = 1.0                  # patient speed while a run is set up
 MAX_CALLBACKS_PER_DRAIN = 10000  # bound on consumer callbacks between two patient callbacks
 LAG_WARNING_S = 3.0              # controller lag [s of simulation] worth a note on the card
+# The patient computes at most this many beats past the last one the driver and the controller
+# have both seen: a stall of this process can no longer let it run seconds of simulation ahead
+# of the loop (at 20x a 0.5 s stall was 10 s of simulation with the controller blind). Two, not
+# one: with one, every beat would wait a pacing tick for its predecessor to be consumed.
+LOCKSTEP_BEATS_AHEAD = 2
 EXTERNAL_COMMAND_TIMEOUT_S = 30.0  # patient's heart_rate_command_timeout_s, --external-controller
 HANDSHAKE_TIMEOUT_S = 10.0       # wall time for the controller's first command, at START_RTF
 # Parameters the runner sets on the patient itself (they come from other scenario keys).
@@ -250,21 +255,29 @@ class _Lockstep:
     queues fall behind the simulation, and more so the busier the machine is. Here everything the patient published in a tick (beats,
     /clock) is consumed — and the controller's sim-time timer has fired and its command is on
     its way — before the patient computes further. A busy machine lowers the achieved real-time
-    factor; the controller then sees the patient in larger steps (``max_lag_s``).
+    factor, never the loop's timing in simulation time: the patient's stream is held at most
+    LOCKSTEP_BEATS_AHEAD beats past the last beat everyone has seen (``seen_beat_index``), so
+    however busy the machine, the controller sees the patient within a few beats
+    (``max_lag_s`` measures it).
     """
 
-    def __init__(self, context, patient, consumers_executor, lag_s):
+    def __init__(self, context, patient, consumers_executor, lag_s, seen_beat_index):
         from rclpy.executors import SingleThreadedExecutor
+        self.patient = patient
         self.patient_executor = SingleThreadedExecutor(context=context)
         self.patient_executor.add_node(patient)
         self.consumers = consumers_executor
         self._lag_s = lag_s
+        self._seen_beat_index = seen_beat_index
         self.max_lag_s = 0.0
 
     def step(self, timeout_s: float = 0.05) -> None:
+        seen = self._seen_beat_index()
+        self.patient.stream.hold_before_beat(None if seen is None else seen + 1 + LOCKSTEP_BEATS_AHEAD)
         self.patient_executor.spin_once(timeout_sec=timeout_s)
-        self.drain()
+        # before the consumers catch up: how far the patient got past what they had seen
         self.max_lag_s = max(self.max_lag_s, self._lag_s())
+        self.drain()
 
     def drain(self) -> None:
         """Run consumer callbacks until a whole wait round finds nothing ready.
@@ -341,7 +354,13 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
     try:
         driver = rclpy.create_node(f'scenario_driver_{label}', context=context)
         nodes.append(driver)
-        driver.create_subscription(BeatMetrics, f'{patient_fqn}/beat', beats.append, SUBSCRIBER_QOS)
+        driver_seen = [-1]          # beat_index of the driver's latest beat
+
+        def on_driver_beat(msg) -> None:
+            beats.append(msg)
+            driver_seen[0] = msg.beat_index
+
+        driver.create_subscription(BeatMetrics, f'{patient_fqn}/beat', on_driver_beat, SUBSCRIBER_QOS)
         driver.create_subscription(PatientEvent, f'{patient_fqn}/events', events.append, SUBSCRIBER_QOS)
         set_exercise = driver.create_client(SetExercise, f'{patient_fqn}/set_exercise')
         set_params = driver.create_client(SetParameters, f'{patient_fqn}/set_parameters')
@@ -380,8 +399,17 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
                 return last.t_start_s + last.rr_s
             return beats.columns['t_start_s'][-1] + beats.columns['rr_s'][-1] if len(beats) else 0.0
 
+        def seen_beat_index() -> int | None:
+            """The latest beat both the driver and the (in-process) controller have seen; None
+            (no hold) until each has seen one, so beats published before a subscription
+            matched can never hold the patient."""
+            last = getattr(controller, 'beat', None)
+            if driver_seen[0] < 0 or (controller is not None and last is None):
+                return None
+            return driver_seen[0] if controller is None else min(driver_seen[0], last.beat_index)
+
         loop = _Lockstep(context, patient, executor,
-                         lambda: patient.sim_time_ns() / NS_PER_S - seen_until_s())
+                         lambda: patient.sim_time_ns() / NS_PER_S - seen_until_s(), seen_beat_index)
 
         def call(client, request, what: str, timeout_s: float = 5.0):
             if not client.wait_for_service(timeout_sec=timeout_s):
