@@ -272,8 +272,7 @@ class _Lockstep:
         self.max_lag_s = 0.0
 
     def step(self, timeout_s: float = 0.05) -> None:
-        seen = self._seen_beat_index()
-        self.patient.stream.hold_before_beat(None if seen is None else seen + 1 + LOCKSTEP_BEATS_AHEAD)
+        self.patient.stream.hold_before_beat(self._seen_beat_index() + 1 + LOCKSTEP_BEATS_AHEAD)
         self.patient_executor.spin_once(timeout_sec=timeout_s)
         # before the consumers catch up: how far the patient got past what they had seen
         self.max_lag_s = max(self.max_lag_s, self._lag_s())
@@ -399,14 +398,14 @@ def run_once(scenario: Scenario, *, label: str, with_controller: bool, rtf: floa
                 return last.t_start_s + last.rr_s
             return beats.columns['t_start_s'][-1] + beats.columns['rr_s'][-1] if len(beats) else 0.0
 
-        def seen_beat_index() -> int | None:
-            """The latest beat both the driver and the (in-process) controller have seen; None
-            (no hold) until each has seen one, so beats published before a subscription
-            matched can never hold the patient."""
+        def seen_beat_index() -> int:
+            """The latest beat both the driver and the (in-process) controller have seen (-1:
+            none yet). Both subscribed before the patient existed, in the same process, so
+            they miss none of its beats."""
             last = getattr(controller, 'beat', None)
-            if driver_seen[0] < 0 or (controller is not None and last is None):
-                return None
-            return driver_seen[0] if controller is None else min(driver_seen[0], last.beat_index)
+            if controller is None:
+                return driver_seen[0]
+            return min(driver_seen[0], last.beat_index if last is not None else -1)
 
         loop = _Lockstep(context, patient, executor,
                          lambda: patient.sim_time_ns() / NS_PER_S - seen_until_s(), seen_beat_index)
