@@ -244,6 +244,18 @@ def cross_validate_all(names=None, jobs: int = 2) -> dict[str, dict]:
     return {n: results[n] for n in allv if n in results}
 
 
+def merge_results(earlier: dict[str, dict], fresh: dict[str, dict]) -> dict[str, dict]:
+    """The fitted-variants file's entries with `fresh` results replacing theirs, in declaration
+    order (a variant no longer declared is dropped)."""
+    out = {}
+    for n, v in variants().items():
+        if n in fresh:
+            out[n] = fresh[n]
+        elif n in earlier:
+            out[n] = dict(earlier[n], variant=n)
+    return out
+
+
 def choose(results: dict[str, dict]) -> str:
     """The selection rule of docs/model.md: lowest CV rms; fewer free parameters within 10 %;
     current-beat timing over its running-mean twin."""
@@ -361,6 +373,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--variants', action='store_true',
                         help='fit every declared variant in-sample and by leave-one-MET-column-out '
                              'cross-validation and print the comparison (several minutes)')
+    parser.add_argument('--only', metavar='NAMES',
+                        help='with --variants: fit only these variants (comma-separated, e.g. I,J) and take '
+                             'the others from the fitted-variants file')
     parser.add_argument('--jobs', type=int, default=2, help='processes for --variants (default 2)')
     parser.add_argument('--out', metavar='PATH', help='write the calibrated parameter set (or, with '
                                                       '--variants, the fitted-variants file) here')
@@ -377,8 +392,24 @@ def run(args) -> int:
         raise CliError(f'unknown variant {args.variant!r} (declared: {", ".join(variants())})')
     if not 1 <= args.jobs <= 8:
         raise CliError(f'--jobs must be in 1..8, got {args.jobs}')
+    only = None
+    if args.only is not None:
+        if not args.variants:
+            raise CliError('--only needs --variants')
+        only = [n.strip() for n in args.only.split(',') if n.strip()]
+        bad = [n for n in only if n not in variants() or variants()[n].twin_of]
+        if not only or bad:
+            raise CliError(f'--only: unknown variant(s) {", ".join(bad) or args.only!r} '
+                           f'(declared: {", ".join(n for n, v in variants().items() if not v.twin_of)})')
     if args.variants:
-        results = cross_validate_all(jobs=args.jobs)
+        if only is None:
+            results = cross_validate_all(jobs=args.jobs)
+        else:
+            try:
+                earlier = load_fitted_variants()['variants']
+            except FileNotFoundError as exc:
+                raise CliError(str(exc)) from None
+            results = merge_results(earlier, cross_validate_all(only, jobs=args.jobs))
         chosen = choose(results)
         print()
         print(variant_table(results, chosen))
@@ -387,7 +418,10 @@ def run(args) -> int:
         targets = ([Path(args.out)] if args.out else []) + ([fitted_variants_path()] if args.install else [])
         for path in targets:
             print(f'wrote {save_fitted_variants(results, chosen, path)}')
-        if args.install:      # the chosen variant's in-sample fit = what `af-hemo calibrate` refits
+        if args.install and 'in_sample_errors' not in results[chosen]:
+            print(f'{chosen} was not refitted in this run: install its set with '
+                  f'`af-hemo calibrate --variant {chosen} --install`')
+        elif args.install:      # the chosen variant's in-sample fit = what `af-hemo calibrate` refits
             v = variants()[chosen]
             fitted = v.parameters(starting_point(), [results[chosen]['values'][n] for n in v.free])
             _write_set(fitted, v, {'values': results[chosen]['values'], 'errors': results[chosen]['in_sample_errors']},

@@ -57,7 +57,8 @@ P_THMAX = 40    # 40..43 [rad]
 P_THMIN = 44    # [rad]
 P_ARDEN = 45    # (1 - cos theta_max,healthy)^2
 P_DYNAMIC = 46  # 1.0 dynamic valves, 0.0 orifice
-N_PRM = 47
+P_KP_MI, P_KF_MI = 47, 48   # the mitral valve's own K_p, K_f (the others use P_KP, P_KF)
+N_PRM = 49
 
 VALVE_NAMES = ('mi', 'ao', 'ti', 'po')
 _CHAMBERS = ('la', 'lv', 'ra', 'rv')
@@ -90,6 +91,7 @@ def pack_parameters(p: Parameters) -> np.ndarray:
         v[P_KV + i] = getattr(p, f'K_v_{name}')
         v[P_THMAX + i] = math.radians(getattr(p, f'theta_max_{name}_deg'))
     v[P_KP], v[P_KF], v[P_KB] = p.K_p, p.K_f, p.K_b
+    v[P_KP_MI], v[P_KF_MI] = p.K_p_mi, p.K_f_mi
     v[P_THMIN] = math.radians(p.theta_min_deg)
     v[P_ARDEN] = (1.0 - math.cos(math.radians(p.theta_max_healthy_deg))) ** 2
     v[P_DYNAMIC] = 1.0 if p.valve_model == 'dynamic' else 0.0
@@ -162,11 +164,12 @@ def valve_terms(y, pr, prm, k):
         th = y[I_THETA + k]
         om = y[I_OMEGA + k]
         q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
-        F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, prm[P_KP], prm[P_KF], prm[P_KB],
-                                                 prm[P_KV + k])
+        kp = prm[P_KP_MI] if k == 0 else prm[P_KP]
+        kf = prm[P_KF_MI] if k == 0 else prm[P_KF]
+        F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, kp, kf, prm[P_KB], prm[P_KV + k])
         gate = leaflet_gate(F, th, prm[P_THMIN], prm[P_THMAX + k])
         return (q, gq, qth, F * gate, gate * (dF_ddp + dF_dq * gq), gate * (dF_dth + dF_dq * qth),
-                -gate * prm[P_KF])
+                -gate * kf)
     q, gq = orifice_valve_flow(dp, prm[P_CQ + k])
     return q, gq, 0.0, 0.0, 0.0, 0.0, 0.0
 

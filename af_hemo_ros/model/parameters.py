@@ -97,9 +97,13 @@ class Parameters:
     CQ_po: float = quantity(350.0, 'ml s^-1 mmHg^-1/2')
     """Pulmonary flow coefficient."""
     K_p: float = quantity(5500.0, 'rad s^-2 mmHg^-1')
-    """Pressure-force coefficient of the leaflet ODE."""
+    """Pressure-force coefficient of the leaflet ODE (aortic, tricuspid, pulmonary valves)."""
     K_f: float = quantity(50.0, 's^-1')
-    """Friction coefficient."""
+    """Friction coefficient (aortic, tricuspid, pulmonary valves)."""
+    K_p_mi: float = quantity(5500.0, 'rad s^-2 mmHg^-1')
+    """Mitral pressure-force coefficient (K&S: = K_p); sets, with K_f_mi, how fast it closes."""
+    K_f_mi: float = quantity(50.0, 's^-1')
+    """Mitral friction coefficient (K&S: = K_f)."""
     K_b: float = quantity(2.0, 'rad s^-2 per ml/s')
     """Blood-motion (drag) coefficient."""
     K_v_mi: float = quantity(3.5, 'rad s^-2 per ml/s')
@@ -220,7 +224,7 @@ class Parameters:
 # Quantities that must be strictly positive (a negative compliance, resistance ... is unphysical).
 _POSITIVE = (
     'E_lv_max E_lv_min E_rv_max E_rv_min E_la_max E_la_min E_ra_max E_ra_min '
-    'T_vcp_1s T_vrp_1s T_pww_1s CQ_mi CQ_ao CQ_ti CQ_po K_p K_f '
+    'T_vcp_1s T_vrp_1s T_pww_1s CQ_mi CQ_ao CQ_ti CQ_po K_p K_f K_p_mi K_f_mi '
     'theta_max_mi_deg theta_max_ao_deg theta_max_ti_deg theta_max_po_deg theta_max_healthy_deg '
     'R_sas C_sas L_sas R_sat C_sat L_sat R_sar R_scp R_svn C_svn '
     'R_pas C_pas L_pas R_pat C_pat L_pat R_par R_pcp R_pvn C_pvn stressed_volume_ml').split()

@@ -47,5 +47,29 @@ variants:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in seconds
     fixed: {atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
     free: {timing_exponent: [0.5, 0.0, 1.0], atrial_timing_exponent: [0.25, 0.0, 1.0]}
+  # I-M: declared after the shipped variant C's Table 2 residuals had been seen (P_lved +7.0 /
+  # -6.4 / -11.8 / -12.5 % at 1/4/6/8 METs) and a one-at-a-time screen of the shipped set
+  # (no refit) had shown which knobs move P_lved; no AF result seen. Each is C plus one free
+  # parameter: of the mitral valve, the ventricular relaxation or the P-wave (docs/model.md).
+  I:
+    description: C + the mitral flow coefficient CQ_mi fitted
+    fixed: {atrial_timing_exponent: 0.0, atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
+    free: {timing_exponent: [0.5, 0.0, 1.0], CQ_mi: [400.0, 150.0, 800.0]}
+  J:
+    description: C + the mitral friction coefficient K_f_mi fitted (closing speed)
+    fixed: {atrial_timing_exponent: 0.0, atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
+    free: {timing_exponent: [0.5, 0.0, 1.0], K_f_mi: [50.0, 5.0, 500.0]}
+  K:
+    description: C + the mitral pressure-force coefficient K_p_mi fitted (closing speed)
+    fixed: {atrial_timing_exponent: 0.0, atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
+    free: {timing_exponent: [0.5, 0.0, 1.0], K_p_mi: [5500.0, 500.0, 50000.0]}
+  L:
+    description: C + the ventricular relaxation duration T_vrp_1s fitted
+    fixed: {atrial_timing_exponent: 0.0, atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
+    free: {timing_exponent: [0.5, 0.0, 1.0], T_vrp_1s: [0.15, 0.08, 0.25]}
+  M:
+    description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C)
+    fixed: {atrial_timing_exponent: 0.0, atrial_width_exponent: 0.0, exercise_volume_rule: initial_state}
+    free: {timing_exponent: [0.5, 0.0, 1.0], T_pww_1s: [0.09, 0.04, 0.15]}
 running_mean_twins:
   fixed: {timing_rr: running_mean, timing_rr_beats: 20.0}
