@@ -1,9 +1,9 @@
 # Calibrated resting (1 MET) parameter set: K&S values, A2017 Table 1 (1 MET), and the
-# parameters fitted by `af-hemo calibrate` (variant C) on Table 2, SR 1/4/6/8 METs.
+# parameters fitted by `af-hemo calibrate` (variant J) on Table 2, SR 1/4/6/8 METs.
 # This file is what af_hemo_ros.model.default_parameters() loads.
 parameters:
   E_lv_max: 2.5
-  E_lv_min: 0.07272218221605178
+  E_lv_min: 0.07076038785618537
   V0_lv: 5.0
   E_rv_max: 1.15
   E_rv_min: 0.1
@@ -17,9 +17,9 @@ parameters:
   p0: 1.0
   T_vcp_1s: 0.3
   T_vrp_1s: 0.15
-  T_pwb_1s: 0.9166290909666648
+  T_pwb_1s: 0.9012672023038109
   T_pww_1s: 0.09
-  timing_exponent: 0.4096473958226767
+  timing_exponent: 0.4977281039109773
   atrial_timing_exponent: 0.0
   atrial_width_exponent: 0.0
   timing_rr: beat
@@ -31,6 +31,8 @@ parameters:
   CQ_po: 350.0
   K_p: 5500.0
   K_f: 50.0
+  K_p_mi: 5500.0
+  K_f_mi: 97.30112237606686
   K_b: 2.0
   K_v_mi: 3.5
   K_v_ao: 7.0
@@ -58,24 +60,25 @@ parameters:
   R_pat: 0.01
   C_pat: 3.8
   L_pat: 0.0017
-  R_par: 0.024902848984640773
+  R_par: 0.026885135763607324
   R_pcp: 0.0385
   R_pvn: 0.006
   C_pvn: 20.5
-  stressed_volume_ml: 1055.474120742087
+  stressed_volume_ml: 1050.6261644149868
   exercise_volume_rule: initial_state
   exercise_volume_ml_per_met: 0.0
 provenance:
-  variant: C
-  description: k fitted, P-wave lead and width fixed in seconds (k_a = 0)
+  variant: J
+  description: C + the mitral friction coefficient K_f_mi fitted (closing speed)
   calibrated_on: study.md Table 2, sinus rhythm, 1/4/6/8 METs (64 entries); no AF
     data
   free_parameters:
-    stressed_volume_ml: 1055.474120742087
-    E_lv_min: 0.07272218221605178
-    R_par: 0.024902848984640773
-    T_pwb_1s: 0.9166290909666648
-    timing_exponent: 0.4096473958226767
-  in_sample_rms_percent: 3.394
-  in_sample_within_5_percent: 60/64
+    stressed_volume_ml: 1050.6261644149868
+    E_lv_min: 0.07076038785618537
+    R_par: 0.026885135763607324
+    T_pwb_1s: 0.9012672023038109
+    timing_exponent: 0.4977281039109773
+    K_f_mi: 97.30112237606686
+  in_sample_rms_percent: 1.754
+  in_sample_within_5_percent: 64/64
   command: af-hemo calibrate --install

@@ -67,10 +67,11 @@ def _random_state(rng, p):
     return y
 
 
-@pytest.mark.parametrize('valve_model', ['dynamic', 'orifice'])
-def test_jacobian_matches_finite_differences(valve_model):
+@pytest.mark.parametrize('valve_model, mitral', [('dynamic', {}), ('orifice', {}),
+                                                 ('dynamic', {'K_p_mi': 4000.0, 'K_f_mi': 97.0})])
+def test_jacobian_matches_finite_differences(valve_model, mitral):
     rng = np.random.default_rng(3)
-    p = Parameters(valve_model=valve_model)
+    p = Parameters(valve_model=valve_model, **mitral)
     prm = pack_parameters(p)
     for _ in range(4):
         y = _random_state(rng, p)
@@ -92,6 +93,23 @@ def test_jacobian_matches_finite_differences(valve_model):
         # explicit time dependence through the elastances
         rhs(y, E + 1e-7 * dE, prm, f1)
         np.testing.assert_allclose(ft, (f1 - f0) / 1e-7, rtol=1e-3, atol=1e-3 * (1 + np.abs(ft).max()))
+
+
+def test_mitral_leaflet_coefficients_act_on_the_mitral_valve_only():
+    """K_p_mi / K_f_mi change dω_mi/dt (by exactly the pressure and friction terms) and nothing else."""
+    rng = np.random.default_rng(5)
+    base = Parameters()
+    y = _random_state(rng, base)
+    E = rng.uniform(0.1, 2.0, 4)
+    f0, f1 = np.empty(N_STATE), np.empty(N_STATE)
+    rhs(y, E, pack_parameters(base), f0)
+    rhs(y, E, pack_parameters(base.replace(K_f_mi=2.0 * base.K_f, K_p_mi=base.K_p)), f1)
+    changed = np.flatnonzero(f1 != f0)
+    assert changed.tolist() in ([18], [])      # omega_mi only (or nothing if its gate is shut)
+    if changed.size:
+        assert f1[18] - f0[18] == pytest.approx(-base.K_f * y[18])
+    rhs(y, E, pack_parameters(base.replace(K_f=2.0 * base.K_f, K_f_mi=base.K_f)), f1)
+    assert f1[18] == f0[18] and not np.array_equal(f1[19:22], f0[19:22])
 
 
 def test_structured_solver_equals_dense_solve():

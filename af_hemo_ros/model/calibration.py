@@ -13,7 +13,8 @@ scipy.optimize.least_squares (trust-region reflective, bounded).
 * ``af-hemo calibrate --variants`` fits every variant on all four columns (in-sample) and by
   leave-one-MET-column-out cross-validation (fit on three columns, predict the fourth), prints
   the table and writes it (``config/calibration_variants_fitted.yaml``, read by
-  ``af-hemo study --variants``).
+  ``af-hemo study --variants``). ``--only I,J`` refits just those and takes the other rows from
+  that file.
 
 Speed: each column starts from a steady state of the same column computed once per fit
 (warm start, volume adjusted to the candidate set), so one evaluation costs ~15 beats per column.
@@ -399,7 +400,8 @@ def run(args) -> int:
         only = [n.strip() for n in args.only.split(',') if n.strip()]
         bad = [n for n in only if n not in variants() or variants()[n].twin_of]
         if not only or bad:
-            raise CliError(f'--only: unknown variant(s) {", ".join(bad) or args.only!r} '
+            named = ', '.join(bad) if bad else repr(args.only)
+            raise CliError(f'--only: unknown variant(s) {named} '
                            f'(declared: {", ".join(n for n, v in variants().items() if not v.twin_of)})')
     if args.variants:
         if only is None:
