@@ -13,12 +13,17 @@ from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL
 
 BEATS = 150
 SEED = 1
-# Measured at BEATS = 150 (seed 1, rtol 3e-4) with the set calibrated on all of Table 2
-# (variant C): max |dVCI| 0.0097 at P_sas,dias 8 METs, median 1.7e-4, 48/48 relevance marks
-# equal. That VCI is ~11, a ratio over a 1.2 mmHg HHR change, so the per-beat spread of the two
-# integrations is amplified ~10x there: the bound is on |dVCI| / max(1, VCI) (0.0009 there; the
-# previous model's largest, 0.0033 at a VCI near 1, is what the 0.004 below was set from).
-MAX_REL_DVCI = 0.004
+# Why the VCIs are judged through the run means: a VCI is |dq_SHR| / |dq_HHR|, and where a
+# series hardly changes from rest the same agreement of the run means is amplified by
+# |q| / |dq|. With the shipped set (variant J) V_la,ed at 4 METs changes by 0.012 mmHg (SHR) and
+# 0.004 mmHg (HHR) on ~10 mmHg, so a 1e-5 difference of the means moves that VCI (3.25) by 0.13,
+# while the best-conditioned VCIs agree to 1e-4. So: every run mean must agree within
+# MAX_REL_MEAN, and every VCI within what that agreement allows, VCI * MAX_REL_MEAN *
+# sum over SHR, HHR of (|q_rest| + |q_ex|) / |q_ex - q_rest| (first order).
+# Measured at BEATS = 150 (seed 1, rtol 3e-4, variant J): run means within 7.2e-5 (P_pvn, HHR
+# 6 METs); max |dVCI| / (VCI * amplification) 2.4e-5; median |dVCI| 6.1e-5; 48/48 marks equal.
+# (Before, with variant C, the bound was |dVCI| / max(1, VCI) < 0.004: 0.026 now at V_la,ed.)
+MAX_REL_MEAN = 5e-4
 MEDIAN_ABS_DVCI = 0.0002
 NEAREST_THRESHOLD_DVCI = 0.001
 
@@ -57,8 +62,15 @@ def test_recorded_vcis_equal_the_study_within_the_warmup_transient(comparison):
     assert a['compared'] == 48
     study, rec = comparison['study']['vci'], comparison['recording']['vci']
     cells = [(k, g) for k in study for g in study[k]]
-    rel = max(abs(rec[k][g] - study[k][g]) / max(1.0, abs(study[k][g])) for k, g in cells)
-    assert rel < MAX_REL_DVCI, a
+    s_af, r_af = comparison['study']['af'], comparison['recording']['af']
+    for series in s_af:
+        for met in s_af[series]:
+            for k, v in s_af[series][met].items():
+                assert r_af[series][met][k]['mean'] == pytest.approx(v['mean'], rel=MAX_REL_MEAN), (series, met, k)
+    for k, g in cells:
+        amplification = sum((abs(s_af[x]['1'][k]['mean']) + abs(s_af[x][g][k]['mean']))
+                            / abs(s_af[x][g][k]['mean'] - s_af[x]['1'][k]['mean']) for x in ('SHR', 'HHR'))
+        assert abs(rec[k][g] - study[k][g]) <= study[k][g] * MAX_REL_MEAN * amplification, (k, g, a)
     assert a['median_abs_diff'] < MEDIAN_ABS_DVCI, a
     assert a['relevance_equal'] == a['compared'], a
     # where the study's VCI is nearest a relevance threshold the two agree closely
