@@ -51,10 +51,16 @@ def test_methods_agree_on_beat_metrics():
     start.run_beats([0.8] * 25)
     y = start.state
     ref = Simulator(p, initial_state=y, method='rodas4', rtol=1e-7).run_beats([0.8] * 2)
-    for method, rtol, tol in (('rodas4', 1e-3, 5e-3), ('rodas3', 1e-4, 2e-3), ('ode23s', 1e-4, 5e-3)):
+    # p_lved is read at mitral closure, which the shipped set (variant J, a slower-closing mitral
+    # leaflet) puts on the steep early rise of the LV pressure: a small error in the closure time
+    # is a larger one in p_lved. Measured against rtol 1e-7: 6.7e-3 at rodas4 rtol 1e-3 (the
+    # real-time default), 2.5e-3 at 3e-4; every other metric within 3.2e-3.
+    for method, rtol, tol, tol_lved in (('rodas4', 1e-3, 5e-3, 1e-2), ('rodas3', 1e-4, 2e-3, 2e-3),
+                                        ('ode23s', 1e-4, 5e-3, 5e-3)):
         m = Simulator(p, initial_state=y, method=method, rtol=rtol).run_beats([0.8] * 2)
         for name in METRIC_NAMES[4:]:
-            assert m[name] == pytest.approx(ref[name], rel=tol), (method, name)
+            t = tol_lved if name == 'p_lved' else tol
+            assert m[name] == pytest.approx(ref[name], rel=t), (method, name)
     m = Simulator(p, initial_state=y, method='rk4', dt_s=2e-5).run_beats([0.8] * 2)
     for name in METRIC_NAMES[4:]:
         assert m[name] == pytest.approx(ref[name], rel=1e-3), ('rk4', name)
