@@ -111,6 +111,31 @@ def wait_for(predicate, timeout=20.0):
     return False
 
 
+MCAP_MAGIC = b'\x89MCAP0\r\n'   # a finished MCAP file ends with it
+
+
+def unfinished(path) -> bool:
+    """An .mcap with data in it that does not end with the closing magic yet."""
+    with open(path, 'rb') as f:
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+        if size <= len(MCAP_MAGIC):
+            return False
+        f.seek(size - len(MCAP_MAGIC))
+        return f.read() != MCAP_MAGIC
+
+
+def listed_count(bag, topic: str) -> int:
+    """Messages of ``topic`` in the files metadata.yaml lists (0 before the first split)."""
+    import yaml
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    except (FileNotFoundError, TypeError, KeyError, yaml.YAMLError):  # not there / being replaced
+        return 0
+    return sum(t['message_count'] for t in info['topics_with_message_count']
+               if t['topic_metadata']['name'] == topic)
+
+
 def finished_files(bag):
     meta = bag / 'metadata.yaml'
     if not meta.exists():
@@ -146,9 +171,9 @@ def test_sigterm_finishes_a_complete_bag(tmp_path, patient):
     bag = tmp_path / 'live'
     assert wait_for(lambda: finished_files(bag) >= 3), "no split files appeared"
     # Splits follow the stamps: the latched ~/info carries the fake patient's start time, so the
-    # first splits can come within a few states of the subscription matching. Record on for a
-    # second of wall time (500 states at 5x) before stopping.
-    time.sleep(1.0)
+    # first splits can come within a few states of the subscription matching. Record on until
+    # the finished files hold over 100 states (metadata.yaml is rewritten after every split).
+    assert wait_for(lambda: listed_count(bag, '/fake_patient/state') > 100, 60), 'states do not arrive'
     out, err = stop(proc, signal.SIGTERM)
     assert proc.returncode == 0, err
     assert 'Traceback' not in err and 'wrote ' in out
@@ -180,10 +205,19 @@ def test_sigkill_leaves_an_analysable_bag(tmp_path, patient):
     proc = start_recorder(tmp_path)
     bag = tmp_path / 'live'
     assert wait_for(lambda: finished_files(bag) >= 3), 'no split files appeared'
-    # kill while a file is in flight: one more .mcap than metadata.yaml lists, with data in it
-    in_flight = lambda: (len(list(bag.glob('*.mcap'))) > finished_files(bag)  # noqa: E731
-                         and max(p.stat().st_size for p in bag.glob('*.mcap')) > 0)
-    assert wait_for(in_flight), 'no file in flight'
+    assert wait_for(lambda: listed_count(bag, '/fake_patient/beat') >= 3, 60), 'beats do not arrive'
+    # kill while a file is in flight (written to, not yet finished: between finishing one file
+    # and listing it in metadata.yaml every file on disk can be complete). Files split every 0.2 s of wall time here, so the check and the kill happen while the
+    # recorder is stopped (SIGSTOP): nothing can finish the file in between.
+    in_flight = lambda: any(unfinished(p) for p in bag.glob('*.mcap'))  # noqa: E731
+    for _ in range(100):
+        assert wait_for(in_flight), 'no file in flight'
+        proc.send_signal(signal.SIGSTOP)
+        if in_flight():
+            break
+        proc.send_signal(signal.SIGCONT)
+    else:
+        pytest.fail('never caught the recorder with a file in flight')
     proc.kill()
     proc.communicate(timeout=10)
     assert proc.returncode == -signal.SIGKILL
