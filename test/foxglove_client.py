@@ -161,7 +161,9 @@ class FoxgloveClient:
         await self.wait_until(lambda: all(self.channel(t) for t in topics), timeout_s,
                               f'topics {topics}')
 
-    async def subscribe(self, topic: str, decode: bool = True) -> int:
+    async def subscribe(self, topic: str, decode: bool = True, send: bool = True) -> int:
+        """Subscribe to ``topic``'s channel; ``send=False`` only records the subscription here,
+        which leaves the client as a subscribe the server dropped would (lost-subscription tests)."""
         ch = self.channel(topic)
         if ch is None:
             raise KeyError(f'{topic} is not advertised')
@@ -171,7 +173,8 @@ class FoxgloveClient:
         self._subscription_channel[sub_id] = ch['id']
         self._subscription_topic[sub_id] = topic
         self.messages[sub_id] = []
-        await self.send({'op': 'subscribe', 'subscriptions': [{'id': sub_id, 'channelId': ch['id']}]})
+        if send:
+            await self.send({'op': 'subscribe', 'subscriptions': [{'id': sub_id, 'channelId': ch['id']}]})
         return sub_id
 
     async def unsubscribe(self, sub_id: int) -> None:

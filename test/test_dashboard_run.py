@@ -28,20 +28,15 @@ def test_run_prints_both_addresses_first_and_serves_the_patient():
         with urllib.request.urlopen(page_url + '/config.json') as r:
             assert r.read().decode().endswith(f'"bridge_port": {ws_url.rsplit(":", 1)[1]}}}')
 
-        async def one_state(timeout_s):
+        async def one_state():
+            # the first client, connected before the patient's channels exist: the case in which
+            # foxglove-sdk can refuse its immediate subscribe (the bridge repairs that)
             async with FoxgloveClient(ws_url) as client:
-                await client.wait_for_topics(['/runbed/virtual_patient/state'])
+                await client.wait_for_topics(['/runbed/virtual_patient/state'], 60)
                 sub = await client.subscribe('/runbed/virtual_patient/state')
-                return (await client.next_matching(sub, lambda m: True, timeout_s=timeout_s)).data
-        # Known open defect (issue 12 note): rarely (~1 in 10 starts on a loaded machine) the
-        # first client connected right after start-up gets no ~/state; a second connection does.
-        # The test still requires the served patient, through a second connection at most.
+                return (await client.next_matching(sub, lambda m: True, timeout_s=30)).data
         try:
-            try:
-                state = asyncio.run(one_state(20))
-            except TimeoutError:
-                state = asyncio.run(one_state(40))
-            assert state.t_sim_s >= 0.0
+            assert asyncio.run(one_state()).t_sim_s >= 0.0
         except TimeoutError as exc:
             raise AssertionError(f'{exc}; af-hemo run printed: {"".join(output)[-3000:]}') from None
         proc.send_signal(signal.SIGINT)

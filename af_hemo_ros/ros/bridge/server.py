@@ -13,7 +13,9 @@ keeps the Foxglove server in step with it:
   get, set (a refused value is reported to clients as an error status with the node's reason,
   and the unchanged value is sent back) and subscribe (``/parameter_events``);
 * clients may publish (``~/heart_rate_command`` from a controller in the browser): their CDR
-  is checked by deserialising it before it is published.
+  is checked by deserialising it before it is published;
+* a client subscription that foxglove-sdk refused in its advertise race (``lost_subscriptions``)
+  is repaired at the next discovery round by re-advertising that channel under a new id.
 
 The foxglove-sdk calls the listener and the service handlers on its own threads; they only
 wait on rclpy futures, which the executor thread completes. Entities that take part in the
@@ -37,6 +39,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message, serialize_message
 
 from af_hemo_ros.ros.bridge import graph, parameters, ros_types
+from af_hemo_ros.ros.bridge.lost_subscriptions import LostSubscriptionWatch
 
 BRIDGE_NODE_NAME = 'af_hemo_bridge'
 SERVER_NAME = 'af_hemo_ros'
@@ -64,7 +67,8 @@ log = logging.getLogger(__name__)
 class _Topic:
     name: str
     type_name: str
-    channel: foxglove.Channel
+    schema: foxglove.Schema
+    channel: foxglove.Channel          # replaced when re-advertised (executor thread only)
     stamped: bool
     subscription: object = None
 
@@ -118,8 +122,10 @@ class FoxgloveBridge:
         self._unavailable: set[tuple[str, str]] = set()  # (name, type) reported once
         self._missing: dict[str, int] = {}               # name -> discovery rounds not seen
         self._clock_ns: int | None = None
-        self.counts = {'forwarded': 0, 'client_published': 0, 'refused': 0}
+        self.counts = {'forwarded': 0, 'client_published': 0, 'refused': 0, 'readvertised': 0}
         self._fox = foxglove.Context()
+        self._lost = LostSubscriptionWatch()
+        self._lost.install()
         try:
             self.server = foxglove.start_server(
                 name=SERVER_NAME, host=host, port=port, context=self._fox,
@@ -127,6 +133,7 @@ class FoxgloveBridge:
                               Capability.Services, Capability.Time],
                 server_listener=_Listener(self), supported_encodings=[ros_types.CDR])
         except BaseException:
+            self._lost.remove()
             self.node.destroy_node()
             raise
         self.node.create_subscription(ParameterEvent, '/parameter_events',
@@ -157,6 +164,7 @@ class FoxgloveBridge:
         topics = {name: types[0] for name, types in self.node.get_topic_names_and_types() if types}
         services = {name: types[0] for name, types in self.node.get_service_names_and_types() if types}
         with self._lock:
+            self._readvertise(self._lost.take())
             for name, topic in list(self._topics.items()):
                 if topics.get(name) == topic.type_name:
                     self._missing.pop(name, None)
@@ -215,9 +223,26 @@ class FoxgloveBridge:
         except ros_types.UnknownTypeError as exc:
             self._unavailable_once(name, type_name, str(exc))
             return
-        channel = foxglove.Channel(name, schema=schema, message_encoding=ros_types.CDR, context=self._fox)
-        self._topics[name] = _Topic(name, type_name, channel, ros_types.has_leading_stamp(type_name))
+        self._topics[name] = _Topic(name, type_name, schema, self._new_channel(name, schema),
+                                    ros_types.has_leading_stamp(type_name))
         self.node.get_logger().debug(f'serving {name} ({type_name})')
+
+    def _new_channel(self, name: str, schema) -> foxglove.Channel:
+        return foxglove.Channel(name, schema=schema, message_encoding=ros_types.CDR, context=self._fox)
+
+    def _readvertise(self, channel_ids: set[int]) -> None:
+        """Close and re-create the served channels some client's subscription to was lost
+        (see lost_subscriptions): every client is told the topic moved to a new channel id and
+        subscribes again, the one the SDK refused included."""
+        for topic in self._topics.values():
+            if topic.channel.id() in channel_ids:
+                old_id = topic.channel.id()
+                topic.channel.close()
+                topic.channel = self._new_channel(topic.name, topic.schema)
+                self.counts['readvertised'] += 1
+                self.node.get_logger().info(
+                    f'{topic.name}: a client\'s subscription to channel {old_id} was refused by '
+                    f'foxglove-sdk\'s advertise race; re-advertised as channel {topic.channel.id()}')
 
     def _subscribe(self, topic: _Topic) -> None:
         infos = self.node.get_publishers_info_by_topic(topic.name)
@@ -237,7 +262,7 @@ class FoxgloveBridge:
         topic.channel.close()
 
     def _forwarder(self, topic: _Topic):
-        channel, stamped, is_clock = topic.channel, topic.stamped, topic.name == '/clock'
+        stamped, is_clock = topic.stamped, topic.name == '/clock'
         counts = self.counts
 
         def forward(data: bytes) -> None:
@@ -257,7 +282,7 @@ class FoxgloveBridge:
                 self.server.broadcast_time(t_ns)
             if t_ns is None:
                 t_ns = self._clock_ns if self._clock_ns is not None else time.time_ns()
-            channel.log(data, log_time=t_ns)
+            topic.channel.log(data, log_time=t_ns)
             counts['forwarded'] += 1
         return forward
 
@@ -479,6 +504,7 @@ class FoxgloveBridge:
     def close(self) -> None:
         """Stop serving; then destroy ``self.node`` (done here too)."""
         self.server.stop()
+        self._lost.remove()
         with self._lock:
             for name in list(self._topics):
                 self._drop_topic(name)
