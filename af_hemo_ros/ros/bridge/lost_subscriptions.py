@@ -22,32 +22,34 @@ SDK_LOGGER = 'foxglove.websocket.connected_client'
 _UNKNOWN_CHANNEL = re.compile(r'attempted to subscribe to unknown channel: (\d+)\s*$')
 
 
-class LostSubscriptionWatch(logging.Handler):
-    """A logging handler on the SDK's client logger that remembers refused channel ids.
+class LostSubscriptionWatch(logging.Filter):
+    """A filter on the SDK's client logger that remembers refused channel ids and lets every
+    record through (a filter, not a handler, so the SDK's log output stays as it was).
 
-    ``emit`` runs on an SDK thread that holds the client's channel lock and the GIL: it only
+    ``filter`` runs on an SDK thread that holds the client's channel lock and the GIL: it only
     appends to a deque (atomic in CPython) and must never call into the SDK or take the
     bridge's lock (that could deadlock against a channel being added on the executor thread).
     """
 
     def __init__(self):
-        super().__init__(level=logging.ERROR)
+        super().__init__()
         self._ids: collections.deque[int] = collections.deque()
         self._logger = logging.getLogger(SDK_LOGGER)
 
     def install(self) -> None:
-        self._logger.addHandler(self)
+        self._logger.addFilter(self)
 
     def remove(self) -> None:
-        self._logger.removeHandler(self)
+        self._logger.removeFilter(self)
 
-    def emit(self, record: logging.LogRecord) -> None:
+    def filter(self, record: logging.LogRecord) -> bool:
         try:
             match = _UNKNOWN_CHANNEL.search(record.getMessage())
         except Exception:       # noqa: BLE001 - a malformed record is not ours to report
-            return
+            match = None
         if match:
             self._ids.append(int(match.group(1)))
+        return True
 
     def take(self) -> set[int]:
         """The channel ids refused since the last call."""
