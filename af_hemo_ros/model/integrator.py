@@ -4,7 +4,10 @@
 once (heart.activation_durations) and calls :func:`integrate_beat`, whose loop is made of named steps:
 
 1. step control: one trial step of the chosen method (steppers.py), its error norm
-   (:func:`error_norm`) and the next step size (:func:`next_step_size`); rejected steps retry;
+   (:func:`error_norm`) and the next step size (:func:`next_step_size`; not larger than the
+   step just accepted if that followed a rejection); rejected steps retry. A step in which a
+   leaflet reaches its stop (:func:`stop_fraction`) is redone up to the stop, so the kink of
+   θ(t) there lies on a step boundary instead of inside a step;
 2. valve events of the accepted step (beat_accumulator.valve_events: mitral closure, aortic
    opening/closure, located inside the step by interpolation);
 3. sampling: the requested output samples inside the step (:func:`write_samples`, cubic
@@ -27,10 +30,10 @@ from numba import njit
 
 from .beat_accumulator import (N_ACC, N_CARRY, accumulate_step, begin_beat, valve_events,
                                write_metric_row)
-from .circulation import (N_SIGNAL, N_STATE, chamber_pressures, clamp_leaflets, rhs, rhs_work,
-                          signals)
+from .circulation import (I_THETA, N_SIGNAL, N_STATE, P_DYNAMIC, P_THMAX, P_THMIN, chamber_pressures,
+                          clamp_leaflets, rhs, rhs_work, signals)
 from .heart import activation_durations, elastances
-from .interpolation import hermite
+from .interpolation import crossing_fraction, hermite
 from .steppers import make_workspace, ode23s_step, rk4_step, rodas_step
 
 METHOD_RK4 = 0
@@ -40,14 +43,20 @@ METHOD_RODAS = 2        # KPP-form Rosenbrock with a coefficient set from rosenb
 # options vector: method, RK4 step, relative tolerance, absolute tolerances by state block
 # (volumes ml, pressures mmHg, inductor flows ml/s, angles rad, angular velocities rad/s),
 # largest step, first trial step of every beat, error norm (0 max, 1 RMS), order of the error
-# estimate (the step-size exponent)
+# estimate (the step-size exponent), locate leaflet stops (1) or only clamp after the step (0),
+# no growth of the step right after a rejected one (1, as Hairer & Wanner's RODAS) or growth (0)
 (O_METHOD, O_H_FIXED, O_RTOL, O_ATOL_V, O_ATOL_P, O_ATOL_Q, O_ATOL_TH, O_ATOL_OM, O_H_MAX, O_H_INIT,
- O_NORM, O_ELO) = range(12)
-N_OPTS = 12
+ O_NORM, O_ELO, O_LOCATE_STOPS, O_HOLD_AFTER_REJECT) = range(14)
+N_OPTS = 14
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_STEP_UNDERFLOW = 2
+
+# a leaflet stop inside an accepted step is hit exactly by redoing the step up to it, unless it
+# lies in the step's last 1 % or its first 0.1 µs (then the clamp after the step is as good)
+STOP_AIM_MAX_FRACTION = 0.99
+STOP_AIM_MIN_S = 1e-7
 
 REJECTED = 1e10          # error norm of a step whose W matrix was singular or whose error is not finite
 MIN_STEP_S = 1e-12       # a step size below this is an underflow
@@ -111,6 +120,27 @@ def next_step_size(h, h_try, en, elo, last):
 def rejected_step_size(h_try, en, elo):
     """Step size to retry with after a rejected trial step (error norm en > 1)."""
     return h_try * max(0.1, 0.8 * en ** (-1.0 / elo))
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def stop_fraction(y, f0, yb, fb, h, prm):
+    """Fraction s of the step [t, t + h] at which the first leaflet that was off its stops at the
+    step's start reaches one (cubic Hermite interpolant); 1.0 if none does."""
+    s_min = 1.0
+    thmin = prm[P_THMIN]
+    for k in range(4):
+        i = I_THETA + k
+        thmax = prm[P_THMAX + k]
+        if thmin < y[i] < thmax:
+            if yb[i] > thmax:
+                level = thmax
+            elif yb[i] < thmin:
+                level = thmin
+            else:
+                continue
+            s = crossing_fraction(y, f0, yb, fb, h, i, level, (level - y[i]) / (yb[i] - y[i]))
+            s_min = min(s_min, s)
+    return s_min
 
 
 @njit(cache=True, error_model='numpy', inline='always')
@@ -183,11 +213,18 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
     # every beat starts from the same trial step, so a beat's result depends only on its start
     # state (constant-RR runs become exactly periodic, not jittered by the step history)
     h = opts[O_H_FIXED] if method == METHOD_RK4 else opts[O_H_INIT]
+    locate = opts[O_LOCATE_STOPS] > 0.5 and prm[P_DYNAMIC] > 0.5 and method != METHOD_RK4
+    hold = opts[O_HOLD_AFTER_REJECT] > 0.5
+    h_aim = 0.0           # > 0: the step is aimed at a leaflet stop; then h_after follows it
+    h_after = 0.0
+    rejected = False
 
     while t < t_end:
         # ---- 1. step control: one trial step, accepted or retried -------------------------
         h_try = min(h, h_max)
         last = False
+        if h_aim > 0.0:
+            h_try = h_aim
         if t + h_try >= t_end - 1e-12 * rr:
             h_try = t_end - t
             last = True
@@ -204,10 +241,29 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
             if en > 1.0:
                 n_rej += 1
                 h = rejected_step_size(h_try, en, elo)
+                h_aim = 0.0
+                rejected = True
                 if h < MIN_STEP_S:
                     return STATUS_STEP_UNDERFLOW, t
                 continue
-            h = next_step_size(h, h_try, en, elo, last)
+            if h_aim > 0.0:          # the step that ends on the stop: go on as planned before it
+                h_aim = 0.0
+                h = h_after
+            else:
+                h_new = next_step_size(h, h_try, en, elo, last)
+                if hold and rejected:
+                    h_new = min(h_new, h_try)
+                if locate:
+                    s_stop = stop_fraction(y, f0, yb, fb, h_try, prm)
+                    if s_stop < STOP_AIM_MAX_FRACTION and s_stop * h_try > STOP_AIM_MIN_S:
+                        # a leaflet hits its stop inside the step: redo the step up to just past
+                        # it (so the clamp applies there), then go on with the step size planned
+                        n_rej += 1
+                        h_aim = s_stop * h_try * (1.0 + 1e-6) + 1e-9
+                        h_after = h_new
+                        continue
+                h = h_new
+            rejected = False
         if not _all_finite(yb):
             return STATUS_NONFINITE, t + h_try
         n_steps += 1

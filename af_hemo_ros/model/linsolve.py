@@ -13,98 +13,113 @@ from numba import njit
 from .circulation import (I_OMEGA, I_THETA, JV_A_TH, JV_B_TH, JV_W_A, JV_W_B, JV_W_TH, JV_W_W,
                           N_RING, RING, RING_POS, VALVE_FROM, VALVE_TO)
 
-# valve elimination coefficients: D, s_a, s_b, W[a,θ], W[b,θ], hd·Jωθ, hd·∂θ'/∂ω (0 for orifice)
-VC_D, VC_SA, VC_SB, VC_WA, VC_WB, VC_HJ, VC_HT = range(7)
+# valve elimination coefficients: 1/D, s_a, s_b, W[a,θ], W[b,θ], hd·Jωθ, hd·∂θ'/∂ω (0 for orifice)
+VC_DINV, VC_SA, VC_SB, VC_WA, VC_WB, VC_HJ, VC_HT = range(7)
 N_VC = 7
 PIVOT_RTOL = 1e-10
+# the factors of the cyclic tridiagonal ring matrix, one row per ring position i, in columns of Wc:
+# 1/pivot, super-diagonal W[i, i+1], multiplier of row i+1, last column W[i, last], multiplier of
+# the last row (only these entries are ever non-zero: O(n) work and no divisions in solve)
+F_DINV, F_UP, F_LOW, F_COL, F_ROW = range(5)
+_LAST = N_RING - 1
+for _k in range(4):     # every valve joins two ring neighbours, so its Schur term stays tridiagonal
+    assert RING_POS[VALVE_TO[_k]] == RING_POS[VALVE_FROM[_k]] + 1
 
 
 @njit(cache=True, error_model='numpy')
 def factor(Jc, jv, hd, dynamic, Wc, vc):
-    """Factorise W = I - hd·J (structured); Wc (14x14) and vc (4xN_VC) receive the factors.
-    Returns False if a pivot is too small for the unpivoted elimination."""
-    n = N_RING
-    for i in range(n):
-        for j in range(n):
-            Wc[i, j] = -hd * Jc[i, j]
-        Wc[i, i] += 1.0
+    """Factorise W = I - hd·J (structured); Wc (N_RING x >= 5) and vc (4 x N_VC) receive the
+    factors. Returns False if a pivot is too small for the unpivoted elimination."""
+    last = _LAST
+    for i in range(N_RING):
+        Wc[i, F_DINV] = 1.0 - hd * Jc[i, i]
+        Wc[i, F_COL] = 0.0
+        Wc[i, F_ROW] = 0.0
+        if i < last:
+            Wc[i, F_UP] = -hd * Jc[i, i + 1]
+            Wc[i, F_LOW] = -hd * Jc[i + 1, i]
     ht = hd if dynamic else 0.0      # dθ/dt = ω only with leaflet dynamics
     for k in range(4):
         D = 1.0 - hd * jv[k, JV_W_W] - ht * hd * jv[k, JV_W_TH]
         if abs(D) < 1e-3:
             return False
         ia = RING_POS[VALVE_FROM[k]]
-        ib = RING_POS[VALVE_TO[k]]
         wa = -hd * jv[k, JV_A_TH]
         wb = -hd * jv[k, JV_B_TH]
         sa = ht * hd * jv[k, JV_W_A] / D
         sb = ht * hd * jv[k, JV_W_B] / D
-        vc[k, VC_D] = D
+        vc[k, VC_DINV] = 1.0 / D
         vc[k, VC_SA] = sa
         vc[k, VC_SB] = sb
         vc[k, VC_WA] = wa
         vc[k, VC_WB] = wb
         vc[k, VC_HJ] = hd * jv[k, JV_W_TH]
         vc[k, VC_HT] = ht
-        Wc[ia, ia] += wa * sa
-        Wc[ia, ib] += wa * sb
-        Wc[ib, ia] += wb * sa
-        Wc[ib, ib] += wb * sb
-    last = n - 1
-    for k in range(n - 1):
-        piv = Wc[k, k]
-        scale = abs(Wc[k, k]) + abs(Wc[k, k + 1]) + abs(Wc[k, last])
+        Wc[ia, F_DINV] += wa * sa
+        Wc[ia, F_UP] += wa * sb
+        Wc[ia, F_LOW] += wb * sa
+        Wc[ia + 1, F_DINV] += wb * sb
+    # the ring's closing entries become the first entries of the last column and row
+    Wc[0, F_COL] = -hd * Jc[0, last]
+    Wc[0, F_ROW] = -hd * Jc[last, 0]
+    Wc[last - 1, F_COL] += Wc[last - 1, F_UP]
+    Wc[last - 1, F_ROW] += Wc[last - 1, F_LOW]
+    d_last = Wc[last, F_DINV]
+    for k in range(last):
+        piv = Wc[k, F_DINV]
+        scale = abs(piv) + abs(Wc[k, F_UP]) + abs(Wc[k, F_COL])
         if abs(piv) <= PIVOT_RTOL * scale or piv == 0.0:
             return False
         inv = 1.0 / piv
-        for r in range(2):
-            i = k + 1 if r == 0 else last
-            if r == 1 and k + 1 == last:
-                break
-            l = Wc[i, k] * inv
-            Wc[i, k] = l
-            if l != 0.0:
-                Wc[i, k + 1] -= l * Wc[k, k + 1]
-                if k + 1 != last:
-                    Wc[i, last] -= l * Wc[k, last]
-    if Wc[last, last] == 0.0:
+        Wc[k, F_DINV] = inv
+        mr = Wc[k, F_ROW] * inv
+        Wc[k, F_ROW] = mr
+        d_last -= mr * Wc[k, F_COL]
+        if k < last - 1:
+            m = Wc[k, F_LOW] * inv
+            Wc[k, F_LOW] = m
+            u = Wc[k, F_UP]
+            Wc[k + 1, F_DINV] -= m * u
+            Wc[k + 1, F_COL] -= m * Wc[k, F_COL]
+            Wc[k + 1, F_ROW] -= mr * u
+    if d_last == 0.0:
         return False
+    Wc[last, F_DINV] = 1.0 / d_last
     return True
 
 
 @njit(cache=True, error_model='numpy')
 def solve(Wc, vc, jv, hd, b, x, br):
     """x = W^-1 b (22-vectors in state order) with the factors of `factor`; br is a 14-work array."""
-    n = N_RING
-    last = n - 1
-    for i in range(n):
+    last = _LAST
+    for i in range(N_RING):
         br[i] = b[RING[i]]
     for k in range(4):
         bt = b[I_THETA + k]
         bw = b[I_OMEGA + k]
-        r_th = bt + vc[k, VC_HT] * (bw + vc[k, VC_HJ] * bt) / vc[k, VC_D]
+        r_th = bt + vc[k, VC_HT] * (bw + vc[k, VC_HJ] * bt) * vc[k, VC_DINV]
         br[RING_POS[VALVE_FROM[k]]] -= vc[k, VC_WA] * r_th
         br[RING_POS[VALVE_TO[k]]] -= vc[k, VC_WB] * r_th
     # forward (unit lower: sub-diagonal and last row)
-    for k in range(n - 1):
-        br[k + 1] -= Wc[k + 1, k] * br[k]
-        if k + 1 != last:
-            br[last] -= Wc[last, k] * br[k]
+    b_last = br[last]
+    for k in range(last - 1):
+        br[k + 1] -= Wc[k, F_LOW] * br[k]
+        b_last -= Wc[k, F_ROW] * br[k]
+    b_last -= Wc[last - 1, F_ROW] * br[last - 1]
     # backward
-    br[last] = br[last] / Wc[last, last]
-    for i in range(n - 2, -1, -1):
-        s = br[i] - Wc[i, i + 1] * br[i + 1]
-        if i + 1 != last:
-            s -= Wc[i, last] * br[last]
-        br[i] = s / Wc[i, i]
-    for i in range(n):
+    x_last = b_last * Wc[last, F_DINV]
+    br[last] = x_last
+    br[last - 1] = (br[last - 1] - Wc[last - 1, F_COL] * x_last) * Wc[last - 1, F_DINV]
+    for i in range(last - 2, -1, -1):
+        br[i] = (br[i] - Wc[i, F_UP] * br[i + 1] - Wc[i, F_COL] * x_last) * Wc[i, F_DINV]
+    for i in range(N_RING):
         x[RING[i]] = br[i]
     for k in range(4):
         bt = b[I_THETA + k]
         bw = b[I_OMEGA + k]
         xa = br[RING_POS[VALVE_FROM[k]]]
         xb = br[RING_POS[VALVE_TO[k]]]
-        xw = (bw + vc[k, VC_HJ] * bt + hd * (jv[k, JV_W_A] * xa + jv[k, JV_W_B] * xb)) / vc[k, VC_D]
+        xw = (bw + vc[k, VC_HJ] * bt + hd * (jv[k, JV_W_A] * xa + jv[k, JV_W_B] * xb)) * vc[k, VC_DINV]
         x[I_OMEGA + k] = xw
         x[I_THETA + k] = bt + vc[k, VC_HT] * xw
 

@@ -29,7 +29,7 @@ def _coefficient_tuple(method: str):
     c = _COEFFICIENTS.get(method, RODAS3)
     return (np.ascontiguousarray(c['a']), np.ascontiguousarray(c['c']), c['m'].copy(), c['e'].copy(),
             c['alpha'].copy(), c['gamma'].copy(), np.array([c['gamma_diag'], c['elo']]))
-# rodas4 at rtol 1e-3: every per-beat metric within ~0.25 % of a 1e-5 s RK4 reference
+# the default integrator at rtol 1e-3: per-beat metrics within 2.5e-3 of a 1e-5 s RK4 reference
 # (benchmarks/bench_model.py measures it, and the real-time factor)
 DEFAULT_RTOL = 1e-3
 # tolerances the entry points accept (`af-hemo study --rtol`, the node's rtol parameter): tighter
@@ -100,18 +100,21 @@ class Simulator:
     atria_active: True = sinus rhythm (P-wave atrial contraction), False = AF (passive atria).
     initial_state: optional 22-vector (circulation.STATE_NAMES order); default: K&S initial state
         scaled to parameters.stressed_volume_ml.
-    method: 'rodas4' (default), 'rodas3', 'ode23s' (adaptive Rosenbrock methods) or 'rk4'
+    method: 'rodas3' (default), 'rodas4', 'ode23s' (adaptive Rosenbrock methods) or 'rk4'
         (fixed step dt_s, a reference; explicit, stable only for dt_s <~ 1.7e-4 s).
     rtol: relative tolerance of the adaptive methods; atol: absolute tolerances by state block
         (volumes ml, pressures mmHg, inductor flows ml/s, angles rad, angular velocities rad/s),
         default DEFAULT_ATOL scaled by rtol/DEFAULT_RTOL; norm: 'max' or 'rms' error norm;
-        h_max_s: largest adaptive step [s].
+        h_max_s: largest adaptive step [s]; locate_stops: redo a step in which a leaflet reaches
+        its stop up to that instant (default) instead of only clamping after it;
+        hold_after_reject: no step growth right after a rejected step (default). The settings
+        before issue 15 were method='rodas4', locate_stops=False, hold_after_reject=False.
     """
 
     def __init__(self, parameters: Parameters | None = None, atria_active: bool = True,
-                 initial_state: np.ndarray | None = None, method: str = 'rodas4',
+                 initial_state: np.ndarray | None = None, method: str = 'rodas3',
                  rtol: float = DEFAULT_RTOL, dt_s: float = DEFAULT_RK4_DT_S, h_max_s: float = 5e-3,
-                 atol=None, norm: str = 'max'):
+                 atol=None, norm: str = 'max', locate_stops: bool = True, hold_after_reject: bool = True):
         if method not in METHODS:
             raise ValueError(f'method must be one of {sorted(METHODS)}, got {method!r}')
         for name, v in (('rtol', rtol), ('dt_s', dt_s), ('h_max_s', h_max_s)):
@@ -139,6 +142,8 @@ class Simulator:
         self._opts[K.O_ELO] = 3.0 if method == 'ode23s' else float(self._coef[6][1])
         self._opts[K.O_H_MAX] = dt_s if method == 'rk4' else h_max_s
         self._opts[K.O_H_INIT] = 1e-4
+        self._opts[K.O_LOCATE_STOPS] = float(locate_stops)
+        self._opts[K.O_HOLD_AFTER_REJECT] = float(hold_after_reject)
         self._pending: Parameters | None = None
         self._prm = pack_parameters(self._params)
         self._timing = self._timing_vector(self._params)

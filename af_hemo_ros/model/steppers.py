@@ -167,13 +167,21 @@ def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst):
             for i in range(N_STATE):
                 Fi[i] = f0[i]
         else:
-            for i in range(N_STATE):
-                acc = y[i]
-                for j in range(st):
-                    acc += a[st, j] * Kst[j, i]
-                tmp[i] = acc
-            elastances(t + alpha[st] * h, beat, prm, E, dE)
-            rhs_work(tmp, E, prm, Fi, sc, pr)
+            same_point = alpha[st] == 0.0      # a stage at (t, y) reuses f0 (RODAS3's second)
+            for j in range(st):
+                if a[st, j] != 0.0:
+                    same_point = False
+            if same_point:
+                for i in range(N_STATE):
+                    Fi[i] = f0[i]
+            else:
+                for i in range(N_STATE):
+                    acc = y[i]
+                    for j in range(st):
+                        acc += a[st, j] * Kst[j, i]
+                    tmp[i] = acc
+                elastances(t + alpha[st] * h, beat, prm, E, dE)
+                rhs_work(tmp, E, prm, Fi, sc, pr)
         hgam = h * gam[st]
         for j in range(st):
             cj[j] = c[st, j] * inv_h
