@@ -38,6 +38,7 @@ from af_hemo_ros.analysis.cohort.paper import paper_tasks, run_paper_task
 from af_hemo_ros.analysis.cohort.population import load_population
 from af_hemo_ros.analysis.engine import Engine
 from af_hemo_ros.model import default_parameters
+from bench_study import ISSUE_BASELINE_BEATS_PER_CORE_S      # (this script's directory is on sys.path)
 
 
 def _warm(_=None) -> int:
@@ -169,6 +170,12 @@ def main(argv=None) -> int:
           'controls: dispatch gaps and stragglers lower it); beats/CPU-s = beats per second of CPU '
           'the tasks got, i.e. per core, independent of other jobs on the machine; '
           f'load average {os.getloadavg()[0]:.1f} at the end)')
+    per_core = median([beats / c for runs in results.values() for _, _, c in runs])
+    lo, hi = ISSUE_BASELINE_BEATS_PER_CORE_S
+    print(f'per core (median over all configurations): {per_core:.0f} beats per CPU-second = '
+          f'{per_core / hi:.2f}-{per_core / lo:.2f}x the per-core study throughput quoted as the baseline '
+          f'in issue 15 ({lo:.0f}-{hi:.0f} beats/s per core: 12 x 5,050 beats in 37-43 s on 2 cores); '
+          'benchmarks/bench_study.py --compare-before measures the old integrator in the same run')
     return 0
 
 

@@ -3,12 +3,14 @@
 
 Prints
   (a) the real-time factor of one patient at 70 bpm (sinus rhythm, constant RR) over BEATS beats
-      with the default integrator (numba-compiled Rosenbrock RODAS4, adaptive steps),
+      with the default integrator (numba-compiled Rosenbrock RODAS3, adaptive steps, leaflet stops
+      located) and, measured in turn in the same run, with the one before issue 15 (RODAS4, stops
+      only clamped after the step), with steps per beat and CPU time per step,
   (b) the same work done by scipy.integrate.solve_ivp (LSODA, rtol 1e-6) on the same right-hand
       side written in plain Python (fewer beats, scaled per simulated second), and the ratio,
-  (c) the largest relative deviation of any per-beat metric of the fast path from a much
-      smaller-step reference (fixed-step RK4, dt = 1e-5 s) over the same beats,
-and ends with one line: realtime_factor=<x> speedup_vs_scipy=<y> max_rel_error=<z>
+  (c) the largest relative deviation of any per-beat metric of both paths from a much
+      smaller-step reference (fixed-step RK4, dt = 1e-5 s) over 10 beats (goal <= 2.5e-3),
+and ends with one line (default integrator): realtime_factor=<x> speedup_vs_scipy=<y> max_rel_error=<z>
 
 Timings are medians of REPEATS runs, measured both as CPU time of this process (what one core
 delivers; used for the figures in the last line, robust when the machine is shared) and as wall
@@ -27,10 +29,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from af_hemo_ros.model import METRIC_NAMES, Simulator, default_parameters
-from af_hemo_ros.model.circulation import N_STATE, pack_parameters, rhs
+from af_hemo_ros.model.circulation import N_SIGNAL, N_STATE, pack_parameters, rhs
+from af_hemo_ros.model.metrics import ROW_COLUMN
 from af_hemo_ros.model.heart import atrial_timing, ventricular_timing
 
 RR_70 = 60.0 / 70.0
+DEFAULT = 'default integrator (rodas3, stops located, rtol 1e-3)'
+BEFORE = 'before issue 15 (rodas4, stops clamped, rtol 1e-3)'
+PATHS = {DEFAULT: {}, BEFORE: dict(method='rodas4', locate_stops=False, hold_after_reject=False)}
 
 
 # ------------------------------------------------------------------ plain-Python right-hand side
@@ -169,22 +175,31 @@ def main() -> int:
     start.reset_to_steady_state(RR_70)
     y_ss = start.state
 
-    # (a) compiled fast path
+    # (a) compiled fast path: the default integrator and the one before issue 15, interleaved
     Simulator(p).run_beats([RR_70] * 2)          # load the compiled kernel from cache
-    cpu, wall = [], []
+    cpu = {name: [] for name in PATHS}
+    wall = {name: [] for name in PATHS}
+    steps = {}
     for _ in range(args.repeats):
-        sim = Simulator(p, atria_active=True, initial_state=y_ss)
-        c0, w0 = time.process_time(), time.perf_counter()
-        sim.run_beats(np.full(args.beats, RR_70))
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    t_fast = statistics.median(cpu)
+        for name, kw in PATHS.items():
+            sim = Simulator(p, atria_active=True, initial_state=y_ss, **kw)
+            c0, w0 = time.process_time(), time.perf_counter()
+            rows = sim._run(np.full(args.beats, RR_70), np.empty(0), np.empty((0, N_SIGNAL)))
+            cpu[name].append(time.process_time() - c0)
+            wall[name].append(time.perf_counter() - w0)
+            steps[name] = (rows[:, ROW_COLUMN['n_steps']].mean(), rows[:, ROW_COLUMN['n_rejected']].mean())
     sim_seconds = args.beats * RR_70
+    for name in PATHS:
+        t_cpu = statistics.median(cpu[name])
+        n_acc, n_rej = steps[name]
+        print(f'(a) {name}: {args.beats} beats = {sim_seconds:.1f} s simulated in {t_cpu * 1e3:.1f} ms CPU '
+              f'(median of {args.repeats}) -> {sim_seconds / t_cpu:.0f}x real time on one core; wall clock '
+              f'{statistics.median(wall[name]) * 1e3:.1f} ms; per beat {n_acc:.0f} accepted + {n_rej:.0f} '
+              f'redone steps, {t_cpu / args.beats / (n_acc + n_rej) * 1e6:.2f} us per step')
+    t_fast = statistics.median(cpu[DEFAULT])
     rt_factor = sim_seconds / t_fast
-    print(f'(a) compiled core (rodas4, rtol {sim._opts[2]:g}): {args.beats} beats = {sim_seconds:.1f} s '
-          f'simulated in {t_fast * 1e3:.1f} ms CPU (median of {args.repeats}) -> {rt_factor:.0f}x real '
-          f'time on one core; wall clock {statistics.median(wall) * 1e3:.1f} ms -> '
-          f'{sim_seconds / statistics.median(wall):.0f}x (load average {os.getloadavg()[0]:.1f})')
+    print(f'    default vs before issue 15: {statistics.median(cpu[BEFORE]) / t_fast:.2f}x less CPU per beat '
+          f'(load average {os.getloadavg()[0]:.1f}; both measured in turn in this run)')
 
     # (b) scipy LSODA on the plain-Python RHS
     diff = check_same_rhs(p, y_ss)
@@ -200,16 +215,19 @@ def main() -> int:
 
     # (c) accuracy against a much smaller step
     n_cmp = 10
-    fast = Simulator(p, atria_active=True, initial_state=y_ss).run_beats([RR_70] * n_cmp)
     ref = Simulator(p, atria_active=True, initial_state=y_ss, method='rk4', dt_s=1e-5).run_beats(
         [RR_70] * n_cmp)
     names = [n for n in METRIC_NAMES if n not in ('beat_index', 't_start_s', 'rr_s', 'heart_rate_bpm')]
-    rel = {n: float(np.max(np.abs(fast[n] / ref[n] - 1.0))) for n in names}
-    worst = max(rel, key=rel.get)
-    print(f'(c) per-beat metrics vs RK4 dt = 1e-5 s over {n_cmp} beats: max relative error '
-          f'{rel[worst]:.2e} ({worst}); ' + ', '.join(f'{n} {rel[n]:.1e}' for n in
-                                                       ('sv', 'p_lved', 'p_sas_syst', 'tti_min', 'sw_min')))
-    print(f'realtime_factor={rt_factor:.0f} speedup_vs_scipy={speedup:.0f} max_rel_error={rel[worst]:.2e}')
+    for name, kw in PATHS.items():
+        fast = Simulator(p, atria_active=True, initial_state=y_ss, **kw).run_beats([RR_70] * n_cmp)
+        rel = {n: float(np.max(np.abs(fast[n] / ref[n] - 1.0))) for n in names}
+        worst = max(rel, key=rel.get)
+        if name == DEFAULT:
+            worst_default = rel[worst]
+        print(f'(c) {name}: per-beat metrics vs RK4 dt = 1e-5 s over {n_cmp} beats: max relative error '
+              f'{rel[worst]:.2e} ({worst}); ' + ', '.join(f'{n} {rel[n]:.1e}' for n in
+                                                           ('sv', 'p_lved', 'p_sas_syst', 'tti_min', 'sw_min')))
+    print(f'realtime_factor={rt_factor:.0f} speedup_vs_scipy={speedup:.0f} max_rel_error={worst_default:.2e}')
     return 0
 
 

@@ -1,22 +1,64 @@
-"""Wall time of the full study protocol (12 runs), as `af-hemo study` runs it.
+"""Wall time and per-core throughput of the full study protocol (12 runs), as `af-hemo study` runs it.
 
     .venv/bin/python benchmarks/bench_study.py [--beats 5000] [--jobs 2] [--rtol R] [--repeat 1]
+    .venv/bin/python benchmarks/bench_study.py --compare-before [--beats 1000]
 
 Prints, per repetition, the wall time, the simulated beats per second and the slowest run,
 then the median. With --jobs 1 the runs happen in this process, and the beats per CPU-second
 printed are the per-core throughput (robust when the machine is shared; wall time is not).
-The machine may be shared: compare ratios within one invocation.
+--compare-before runs the 12 runs in this process twice in turn, run by run: with today's
+integrator at the study's rtol and with the integrator before issue 15 (RODAS4, leaflet stops
+only clamped, rtol 3e-4, the study's setting then), and prints beats per CPU-second of both, their
+ratio, and the ratio to the issue's quoted baseline (12 x 5,050 beats in 37-43 s on 2 cores,
+i.e. about 700-800 beats/s per core). The machine may be shared: compare ratios within one
+invocation.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import pathlib
 import statistics
 import sys
 import tempfile
 import time
 
 from af_hemo_ros.analysis.protocol import assemble, protocol_specs, write_outputs
-from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many
+from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many, run_one
+
+# issue 15's figure for the study before its work, per core: 12 x 5,050 beats in 37-43 s on 2 cores
+ISSUE_BASELINE_BEATS_PER_CORE_S = (12 * 5050 / 43.0 / 2, 12 * 5050 / 37.0 / 2)
+BEFORE_ISSUE_15 = (3e-4, dict(method='rodas4', locate_stops=False, hold_after_reject=False))
+
+
+def _baseline_text(per_core: float) -> str:
+    lo, hi = ISSUE_BASELINE_BEATS_PER_CORE_S
+    return (f'{per_core / hi:.2f}-{per_core / lo:.2f}x the issue\'s quoted baseline '
+            f'({lo:.0f}-{hi:.0f} beats/s per core)')
+
+
+def compare_before(args) -> int:
+    specs = protocol_specs(args.beats, args.warmup, seed=1, rtol=args.rtol)
+    run_one(protocol_specs(10, 10, seed=1)[0])          # load the compiled kernel
+    total = sum(s.beats + s.warmup for s in specs)
+    rtol_now = args.rtol if args.rtol is not None else STUDY_RTOL
+    paths = {f'now (default integrator, rtol {rtol_now:g})': (rtol_now, {}),
+             f'before issue 15 (rodas4, stops clamped, rtol {BEFORE_ISSUE_15[0]:g})': BEFORE_ISSUE_15}
+    cpu = {name: 0.0 for name in paths}
+    for spec in specs:
+        for name, (rtol, solver) in paths.items():
+            c0 = time.process_time()
+            run_one(dataclasses.replace(spec, rtol=rtol), solver=solver)
+            cpu[name] += time.process_time() - c0
+        print(f'  {spec.name}: ' + ', '.join(f'{c:.1f}' for c in cpu.values()) + ' s CPU so far',
+              file=sys.stderr, flush=True)
+    per_core = {name: total / c for name, c in cpu.items()}
+    for name in paths:
+        print(f'{name}: {cpu[name]:.1f} s CPU for 12 runs x ({args.warmup} + {args.beats}) beats -> '
+              f'{per_core[name]:.0f} beats/s per core; {_baseline_text(per_core[name])}')
+    now, before = per_core.values()
+    print(f'per-core throughput now / before issue 15, measured in turn in this run: {now / before:.2f}x')
+    return 0
 
 
 def main(argv=None) -> int:
@@ -26,7 +68,11 @@ def main(argv=None) -> int:
     ap.add_argument('--jobs', type=int, default=default_jobs())
     ap.add_argument('--rtol', type=float, default=None)
     ap.add_argument('--repeat', type=int, default=1)
+    ap.add_argument('--compare-before', action='store_true',
+                    help='per-core throughput now and before issue 15, in turn, in this process')
     args = ap.parse_args(argv)
+    if args.compare_before:
+        return compare_before(args)
     specs = protocol_specs(args.beats, args.warmup, seed=1, rtol=args.rtol)
     total = sum(s.beats + s.warmup for s in specs)
     walls = []
@@ -38,18 +84,18 @@ def main(argv=None) -> int:
         sim_wall = time.perf_counter() - t0
         sim_cpu = time.process_time() - c0
         with tempfile.TemporaryDirectory() as tmp:
-            write_outputs(__import__('pathlib').Path(tmp), assemble(results), results, {})
+            write_outputs(pathlib.Path(tmp), assemble(results), results, {})
         wall = time.perf_counter() - t0
         walls.append(wall)
         slowest = max(results, key=lambda r: r.wall_s)
         print(f'run {k + 1}: {wall:.1f} s wall ({sim_wall:.1f} s simulating, {wall - sim_wall:.1f} s '
-              f'tables+figures), {total / sim_wall:.0f} beats/s on {args.jobs} process(es); '
-              f'slowest run {slowest.spec.name} {slowest.wall_s:.1f} s; '
-              f'sum of run times {sum(r.wall_s for r in results):.1f} s')
+              f'tables+figures), {total / sim_wall:.0f} beats/s on {args.jobs} process(es) = '
+              f'{total / sim_wall / args.jobs:.0f} beats/s per process; slowest run {slowest.spec.name} '
+              f'{slowest.wall_s:.1f} s; sum of run times {sum(r.wall_s for r in results):.1f} s')
         if args.jobs == 1:
             per_core.append(total / sim_cpu)
             print(f'       {sim_cpu:.1f} s CPU in this process -> {total / sim_cpu:.0f} beats per CPU-second '
-                  '(per-core throughput)')
+                  f'(per-core throughput; {_baseline_text(total / sim_cpu)})')
     print(f'median wall time: {statistics.median(walls):.1f} s for 12 runs x ({args.warmup} + {args.beats}) '
           f'beats, rtol={args.rtol if args.rtol is not None else STUDY_RTOL:g}, jobs={args.jobs}')
     if per_core:

@@ -169,8 +169,10 @@ def build_parameters(spec: RunSpec, base=None):
     return p
 
 
-def run_one(spec: RunSpec, progress=None, base=None) -> RunResult:
-    """Simulate one configuration. ``progress(n_beats_done_since_last_call)`` is optional."""
+def run_one(spec: RunSpec, progress=None, base=None, solver: dict | None = None) -> RunResult:
+    """Simulate one configuration. ``progress(n_beats_done_since_last_call)`` is optional;
+    ``solver``: extra Simulator keywords (method, locate_stops, ...), for benchmarks that compare
+    integrator settings on the study's own code path."""
     from af_hemo_ros.model import Simulator
     from af_hemo_ros.model.metrics import summarize
 
@@ -179,7 +181,7 @@ def run_one(spec: RunSpec, progress=None, base=None) -> RunResult:
     params = build_parameters(spec, base)
     rr = rr_series_for(spec)
     rtol = STUDY_RTOL if spec.rtol is None else spec.rtol
-    sim = Simulator(params, atria_active=(spec.rhythm == 'sinus'), rtol=rtol)
+    sim = Simulator(params, atria_active=(spec.rhythm == 'sinus'), rtol=rtol, **(solver or {}))
     # Start at the periodic solution for constant RR at the run's mean rate, so a short warm-up
     # suffices. Should the steady-state search not settle within STEADY_STATE_MAX_BEATS (it
     # then leaves the initial state), we run that many constant-RR beats ourselves and go on
