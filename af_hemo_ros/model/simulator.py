@@ -37,8 +37,10 @@ DEFAULT_RTOL = 1e-3
 RTOL_RANGE = (1e-8, DEFAULT_RTOL)
 DEFAULT_RK4_DT_S = 5e-5
 # absolute tolerances at DEFAULT_RTOL (scaled with rtol): volumes ml, pressures mmHg, inductor
-# flows ml/s, leaflet angles rad, angular velocities rad/s
-DEFAULT_ATOL = (0.05, 0.05, 0.5, 0.005, 5.0)
+# flows ml/s, leaflet angles rad, angular velocities rad/s. The leaflet's are tight because the
+# end-diastolic values are read at mitral closure, on the steep LV pressure rise: a leaflet
+# 0.005 rad off moved p_lved by 4e-3 (bench_model), 0.0005 rad by 2.8e-3, at the same cost
+DEFAULT_ATOL = (0.05, 0.05, 0.5, 0.0005, 0.5)
 # integrator tolerance for finding steady states: the beat-to-beat jitter of the adaptive steps
 # (~rtol/10 on a metric) stays below STEADY_STATE_TOL_FLOOR, the smallest tolerance honoured
 STEADY_STATE_RTOL = 1e-5
