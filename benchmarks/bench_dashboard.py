@@ -64,7 +64,8 @@ def client_main(url: str, expected_topics: list[str], ready, window, results) ->
             start, end = window.get()
             latency = {'state': [], 'beat': []}
             indices: dict[str, list[int]] = {}
-            count = 0
+            per_topic = {c['topic']: 0 for c in subs.values()}
+            count = resubscribed = 0
             while True:
                 remaining = end - time.time()
                 if remaining <= 0:
@@ -74,12 +75,25 @@ def client_main(url: str, expected_topics: list[str], ready, window, results) ->
                 except asyncio.TimeoutError:
                     break
                 now = time.time_ns()
-                if isinstance(frame, str) or frame[0] != 1 or now < start * 1e9:
+                if isinstance(frame, str):
+                    # like the Foxglove app: a topic re-advertised under a new channel id (the
+                    # bridge's repair of a refused subscribe, docs/dashboards.md) is subscribed again
+                    msg = json.loads(frame)
+                    for c in msg.get('channels', []) if msg.get('op') == 'advertise' else []:
+                        for sid, old in list(subs.items()):
+                            if old['topic'] == c['topic'] and old['id'] != c['id']:
+                                subs[sid] = c
+                                resubscribed += 1
+                                await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                                    {'id': sid, 'channelId': c['id']}]}))
+                    continue
+                if frame[0] != 1 or now < start * 1e9:
                     continue
                 sub_id = struct.unpack_from('<I', frame, 1)[0]
                 topic = subs[sub_id]['topic']
                 payload = memoryview(frame)[13:]
                 count += 1
+                per_topic[topic] += 1
                 kind = topic.rsplit('/', 1)[-1]
                 if kind in ('state', 'beat', 'waveforms') and len(payload) > 36:
                     sec, nsec = STAMP.unpack_from(payload, 4)
@@ -92,7 +106,10 @@ def client_main(url: str, expected_topics: list[str], ready, window, results) ->
                     else:
                         index = WAVEFORM_FIRST_INDEX.unpack_from(payload, 28)[0]
                     indices.setdefault(topic, []).append(index)
-            results.put({'count': count, 'latency': latency, 'indices': indices})
+            silent = sorted(t for t, n in per_topic.items() if n == 0 and '/virtual_patient/' in t
+                            and t.rsplit('/', 1)[-1] in ('state', 'beat', 'waveforms'))
+            results.put({'count': count, 'latency': latency, 'indices': indices,
+                         'silent': silent, 'resubscribed': resubscribed})
 
     asyncio.run(run())
 
@@ -184,7 +201,9 @@ def main() -> int:
         all_beat += r['latency']['beat']
         print(f'  client {i + 1}: {r["count"]} messages ({r["count"] / a.duration:.0f}/s); ~/state latency '
               f'p50 {percentile(r["latency"]["state"], 50):.1f} ms, p99 {percentile(r["latency"]["state"], 99):.1f} ms; '
-              f'dropped {d}')
+              f'dropped {d}; data topics without any message: {len(r["silent"])}'
+              f'{" " + str(r["silent"]) if r["silent"] else ""}; re-subscribed after re-advertise: '
+              f'{r["resubscribed"]}')
     p50, p99 = percentile(all_state, 50), percentile(all_state, 99)
     print(f'  all clients: ~/state latency (stamp -> client receive) p50 {p50:.1f} ms, p99 {p99:.1f} ms, '
           f'max {max(all_state):.1f} ms over {len(all_state)} messages; ~/beat p50 '
@@ -192,8 +211,9 @@ def main() -> int:
     print(f'  dropped: {total_dropped} of {total_indexed + total_dropped} indexed messages '
           '(~/state, ~/beat, ~/waveforms)')
     print(f'  server (af-hemo bridge) CPU: {cpu:.1f} % of one core')
+    silent = sum(len(r['silent']) for r in reports)
     print(f'  goals: p99 < 50 ms {"met" if p99 < 50 else "MISSED"}; nothing dropped '
-          f'{"met" if total_dropped == 0 else "MISSED"}; server < 25 % {"met" if cpu < 25 else "MISSED"}; '
+          f'{"met" if total_dropped == 0 and silent == 0 else "MISSED"}; server < 25 % {"met" if cpu < 25 else "MISSED"}; '
           f'load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
     return 0
 
