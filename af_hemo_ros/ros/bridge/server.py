@@ -233,16 +233,21 @@ class FoxgloveBridge:
     def _readvertise(self, channel_ids: set[int]) -> None:
         """Close and re-create the served channels some client's subscription to was lost
         (see lost_subscriptions): every client is told the topic moved to a new channel id and
-        subscribes again, the one the SDK refused included."""
-        for topic in self._topics.values():
-            if topic.channel.id() in channel_ids:
-                old_id = topic.channel.id()
-                topic.channel.close()
-                topic.channel = self._new_channel(topic.name, topic.schema)
-                self.counts['readvertised'] += 1
-                self.node.get_logger().info(
-                    f'{topic.name}: a client\'s subscription to channel {old_id} was refused by '
-                    f'foxglove-sdk\'s advertise race; re-advertised as channel {topic.channel.id()}')
+        subscribes again, the one the SDK refused included.
+
+        All closes come before all new advertisements: a client answering a new advertisement
+        can hit the race again, and the SDK then logs while holding that client's lock, which a
+        close() made at that moment (holding the GIL) would wait for."""
+        lost = [topic for topic in self._topics.values() if topic.channel.id() in channel_ids]
+        old_ids = [topic.channel.id() for topic in lost]
+        for topic in lost:
+            topic.channel.close()
+        for topic, old_id in zip(lost, old_ids):
+            topic.channel = self._new_channel(topic.name, topic.schema)
+            self.counts['readvertised'] += 1
+            self.node.get_logger().info(
+                f'{topic.name}: a client\'s subscription to channel {old_id} was refused by '
+                f'foxglove-sdk\'s advertise race; re-advertised as channel {topic.channel.id()}')
 
     def _subscribe(self, topic: _Topic) -> None:
         infos = self.node.get_publishers_info_by_topic(topic.name)
