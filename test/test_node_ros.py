@@ -126,19 +126,29 @@ def test_stream_rates_stamps_and_latched_info(ros, patient):
     assert stamp_ns(info.epoch) == node.epoch_ns
 
 
-def test_rates_are_configurable_and_change_at_a_beat_boundary(ros, patient):
-    node, name = patient(state_rate_hz=50, sample_rate_hz=200.0, waveform_chunk_s=0.1)
+def test_rates_are_configurable_and_change_at_a_beat_boundary(ros, patient, tmp_path):
+    """The grid is checked on the node's own recording, which holds every state it published:
+    a subscriber in this (shared, busy) process can fall 2 s behind a 20x patient and lose
+    states from the publisher's history (seen under load: gaps of 0.36-1.02 s)."""
+    from af_hemo_ros.recording.reader import RecordingReader
+    from rclpy.serialization import deserialize_message
+    node, name = patient(state_rate_hz=50, sample_rate_hz=200.0, waveform_chunk_s=0.1,
+                         recording_dir=str(tmp_path))
+    assert ros.call(StartRecording, f'{name}/start_recording', StartRecording.Request(name='rates')).success
     states = ros.subscribe(HemodynamicState, f'{name}/state')
     chunks = ros.subscribe(WaveformChunk, f'{name}/waveforms')
     assert ros.spin_until(lambda: len(states) >= 60 and len(chunks) >= 5, 10)
-    assert np.all(np.diff([stamp_ns(m) for m in states]) == 20_000_000)
     assert all(len(c.p_lv) == 20 and c.sample_rate_hz == 200.0 for c in chunks)
     assert all(r.successful for r in ros.set_parameters(name, sample_rate_hz=500.0, state_rate_hz=100.0))
     n = len(states)
     assert ros.spin_until(lambda: len(states) >= n + 300, 10)
+    assert ros.call(Trigger, f'{name}/stop_recording', Trigger.Request()).success
+    states = [deserialize_message(m.data, HemodynamicState)
+              for m in RecordingReader(str(tmp_path / 'rates')).messages(topics=[f'{name}/state'])]
     stamps = np.array([stamp_ns(m) for m in states])
     steps = np.diff(stamps)
     assert set(steps.tolist()) <= {10_000_000, 20_000_000}          # only the two grids
+    assert steps[0] == 20_000_000
     switch = int(np.flatnonzero(steps == 10_000_000)[0])
     assert np.all(steps[switch:] == 10_000_000)                      # one switch, at a beat start
     first_new = states[switch + 1]
