@@ -5,7 +5,9 @@
 Runs the study's 8 AF runs (SHR and HHR at 1/4/6/8 METs, seed 1, the same RR series) at each
 tolerance and compares them with the last (tightest) one: the largest relative change of a run
 mean (16 variables x 8 runs), the largest change of a VCI (16 variables x 3 grades) and which
-one it is, and the wall time of the 8 runs. Prints a Markdown table.
+one it is, the largest change of a VCI relative to how much that VCI amplifies errors of the
+means (analysis.vci.amplification: a VCI of two tiny changes from rest is ill conditioned), and
+the wall time of the 8 runs. Prints a Markdown table.
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ import time
 from af_hemo_ros.analysis.protocol import DEFAULT_SEED
 from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, RunSpec, default_jobs, run_many
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, MET_LEVELS, series_hr_bpm
-from af_hemo_ros.analysis.vci import compute_vci
+from af_hemo_ros.analysis.vci import amplification, compute_vci
 from af_hemo_ros.model import RESULT_KEYS
 
 
@@ -38,8 +40,10 @@ def run_af(beats: int, rtol: float, jobs: int) -> tuple[dict, float]:
     return af, wall
 
 
-def compare(af: dict, ref: dict) -> tuple[float, str, float, str]:
-    """(max relative change of a run mean [%], where; max |change of a VCI|, where)."""
+def compare(af: dict, ref: dict) -> tuple[float, str, float, str, float, str]:
+    """(max relative change of a run mean [%], where; max |change of a VCI|, where; max of
+    |change of a VCI| / (VCI x amplification), where: the relative error of the run means that
+    change corresponds to, the same scale for a well- and an ill-conditioned VCI)."""
     worst_mean, where_mean = 0.0, ''
     for series in ('SHR', 'HHR'):
         for met in MET_LEVELS:
@@ -49,14 +53,18 @@ def compare(af: dict, ref: dict) -> tuple[float, str, float, str]:
                 if d > worst_mean:
                     worst_mean, where_mean = d, f'{k}, {series} {met} MET'
     va, vb = compute_vci(af), compute_vci(ref)
-    worst_vci, where_vci = 0.0, ''
+    worst_vci, where_vci, worst_norm, where_norm = 0.0, '', 0.0, ''
     for k in RESULT_KEYS:
         for g in EXERCISE_GRADES:
             if math.isfinite(va[k][g]) and math.isfinite(vb[k][g]):
                 d = abs(va[k][g] - vb[k][g])
+                amp = amplification(ref, k, g)
                 if d > worst_vci:
-                    worst_vci, where_vci = d, f'{k} at {g} METs, VCI {vb[k][g]:.3g}'
-    return worst_mean, where_mean, worst_vci, where_vci
+                    worst_vci, where_vci = d, f'{k} at {g} METs, VCI {vb[k][g]:.3g}, amplification {amp:.3g}'
+                norm = d / (abs(vb[k][g]) * amp) if vb[k][g] else 0.0
+                if norm > worst_norm:
+                    worst_norm, where_norm = norm, f'{k} at {g} METs'
+    return worst_mean, where_mean, worst_vci, where_vci, worst_norm, where_norm
 
 
 def main(argv=None) -> int:
@@ -73,16 +81,16 @@ def main(argv=None) -> int:
               f'on {args.jobs} process(es)', flush=True)
     ref = runs[rtols[-1]][0]
     print(f'\nagainst rtol {rtols[-1]:g} (study default {STUDY_RTOL:g}), seed {DEFAULT_SEED}, {args.beats} kept beats:\n')
-    print('| rtol | max change of a run mean | max change of a VCI | wall time (8 runs, '
-          f'{args.jobs} workers) |')
-    print('|---|---|---|---|')
+    print('| rtol | max change of a run mean | max change of a VCI | max change of a VCI / (VCI x amplification) '
+          f'| wall time (8 runs, {args.jobs} workers) |')
+    print('|---|---|---|---|---|')
     for rtol in rtols:
         af, wall = runs[rtol]
-        m, wm, v, wv = compare(af, ref)
+        m, wm, v, wv, n, wn = compare(af, ref)
         if rtol == rtols[-1]:
-            print(f'| {rtol:g} (reference) | 0 | 0 | {wall:.1f} s |')
+            print(f'| {rtol:g} (reference) | 0 | 0 | 0 | {wall:.1f} s |')
         else:
-            print(f'| {rtol:g} | {m:.3f} % ({wm}) | {v:.4f} ({wv}) | {wall:.1f} s |')
+            print(f'| {rtol:g} | {m:.3f} % ({wm}) | {v:.4f} ({wv}) | {n:.2g} ({wn}) | {wall:.1f} s |')
     return 0
 
 

@@ -50,7 +50,7 @@ from af_hemo_ros.analysis.results_io import write_json
 from af_hemo_ros.analysis.runner import (DEFAULT_WARMUP_BEATS, STUDY_RTOL, check_beats, check_jobs, check_rtol,
                                       check_seed, default_jobs, rr_series_for, run_many)
 from af_hemo_ros.analysis.variables import BY_KEY, EXERCISE_GRADES, MET_LEVELS, RESULT_KEYS
-from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, compute_vci, is_relevant
+from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, amplification, compute_vci, is_relevant
 
 SERIES_HR = (('SHR', 70.0), ('HHR', 100.0))    # resting heart rates of the paper's two AF series
 DEFAULT_BEATS = 1000
@@ -190,6 +190,30 @@ def compare(study: dict, recorded: dict) -> dict:
             'study_margin_to_relevance_threshold': margin}
 
 
+def mean_agreement(study_af: dict, recorded_af: dict, study_vci: dict, recorded_vci: dict) -> dict:
+    """The run means' agreement and what it explains of the VCIs' (a VCI is a ratio of changes):
+    max |mean_rec / mean_study - 1| over the 8 runs x 16 variables, and the max over the VCIs of
+    |dVCI| / (VCI x amplification), the relative mean error each VCI difference corresponds to."""
+    worst_mean = (0.0, '')
+    for series, runs in study_af.items():
+        for met, summary in runs.items():
+            for k, v in summary.items():
+                d = abs(recorded_af[series][met][k]['mean'] / v['mean'] - 1.0) if v['mean'] else 0.0
+                if d >= worst_mean[0]:
+                    worst_mean = (d, f'{k}, {series} {met} MET')
+    worst_vci = (0.0, '')
+    for k in RESULT_KEYS:
+        for g in EXERCISE_GRADES:
+            x, y = study_vci[k][g], recorded_vci[k][g]
+            if not (math.isfinite(x) and math.isfinite(y)) or x == 0.0:
+                continue
+            r = abs(y - x) / (abs(x) * amplification(study_af, k, g))
+            if r >= worst_vci[0]:
+                worst_vci = (r, f'{k} at {g} METs')
+    return {'max_rel_mean_diff': worst_mean[0], 'worst_mean': worst_mean[1],
+            'max_dvci_per_amplification': worst_vci[0], 'worst_dvci_per_amplification': worst_vci[1]}
+
+
 def vci_comparison_text(study: dict, recorded: dict) -> str:
     head = f'{"variable":<16}' + ''.join(f' | {"grade " + g:^26}' for g in EXERCISE_GRADES)
     sub = f'{"":<16}' + ''.join(f' | {"study":>8}{"rec":>9}{"diff":>9}' for _ in EXERCISE_GRADES)
@@ -232,7 +256,8 @@ def protocol_comparison(bag: str, starts: list[int], beats: int, warmup: int, se
             'level_first_beat_index': starts, 'levels': levels,
             'recording': {'af': recorded['af'], 'vci': recorded['vci'], 'groups': recorded['groups']},
             'study': {'af': study, 'vci': vci_study},
-            'agreement': compare(vci_study, recorded['vci']),
+            'agreement': {**compare(vci_study, recorded['vci']),
+                          **mean_agreement(study, recorded['af'], vci_study, recorded['vci'])},
             'wall_s': {'analyse': analyse_wall, 'study': study_wall}}
 
 
@@ -287,6 +312,9 @@ def main(argv=None) -> int:
     print(f'recording vs study: max |dVCI| {a["max_abs_diff"]:.4f} ({a["worst"]}), median |dVCI| '
           f'{a["median_abs_diff"]:.2g}, relevance marks equal {a["relevance_equal"]}/{a["compared"]} '
           f'(nearest study VCI {a["study_margin_to_relevance_threshold"]:.3f} from a threshold)')
+    print(f'run means: max relative difference {a["max_rel_mean_diff"]:.2g} ({a["worst_mean"]}); '
+          f'max |dVCI| / (VCI x amplification) {a["max_dvci_per_amplification"]:.2g} '
+          f'({a["worst_dvci_per_amplification"]})')
     w = doc['wall_s']
     print(f'recorded {8 * (beats + args.warmup)} beats in {w["record"]:.1f} s wall (rtf {args.rtf:g}), '
           f'analysed in {w["analyse"]:.1f} s; study runs {w["study"]:.1f} s ({jobs} process(es))')

@@ -57,20 +57,16 @@ def test_every_level_records_the_study_rr_series(comparison):
 
 
 def test_recorded_vcis_equal_the_study_within_the_warmup_transient(comparison):
-    from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW
+    from af_hemo_ros.analysis.vci import RELEVANT_HIGH, RELEVANT_LOW, amplification
     a = comparison['agreement']
     assert a['compared'] == 48
     study, rec = comparison['study']['vci'], comparison['recording']['vci']
     cells = [(k, g) for k in study for g in study[k]]
-    s_af, r_af = comparison['study']['af'], comparison['recording']['af']
-    for series in s_af:
-        for met in s_af[series]:
-            for k, v in s_af[series][met].items():
-                assert r_af[series][met][k]['mean'] == pytest.approx(v['mean'], rel=MAX_REL_MEAN), (series, met, k)
+    s_af = comparison['study']['af']
+    assert a['max_rel_mean_diff'] < MAX_REL_MEAN, a
     for k, g in cells:
-        amplification = sum((abs(s_af[x]['1'][k]['mean']) + abs(s_af[x][g][k]['mean']))
-                            / abs(s_af[x][g][k]['mean'] - s_af[x]['1'][k]['mean']) for x in ('SHR', 'HHR'))
-        assert abs(rec[k][g] - study[k][g]) <= study[k][g] * MAX_REL_MEAN * amplification, (k, g, a)
+        bound = study[k][g] * MAX_REL_MEAN * amplification(s_af, k, g)
+        assert abs(rec[k][g] - study[k][g]) <= bound, (k, g, a)
     assert a['median_abs_diff'] < MEDIAN_ABS_DVCI, a
     assert a['relevance_equal'] == a['compared'], a
     # where the study's VCI is nearest a relevance threshold the two agree closely

@@ -7,7 +7,7 @@ import pytest
 from af_hemo_ros.analysis import statistics
 from af_hemo_ros.analysis.variables import RESULT_KEYS, check_summary, series_hr_bpm
 from af_hemo_ros.analysis.vci import (
-    FALL_BOTH, FALL_SHR_RISE_HHR, RISE_BOTH, RISE_SHR_FALL_HHR, compute_vci, direction,
+    FALL_BOTH, FALL_SHR_RISE_HHR, RISE_BOTH, RISE_SHR_FALL_HHR, amplification, compute_vci, direction,
     directions, headline, is_relevant, vci_value,
 )
 
@@ -63,6 +63,24 @@ def test_vci_by_hand_from_constructed_means():
     # no SHR change, HHR change 1: VCI 0 (defined, relevant), direction flat/up
     assert vci['TTI_min']['4'] == 0.0 and dirs['TTI_min']['4'] == 'flat/up'
     assert all(v >= 0 for k in RESULT_KEYS for v in vci[k].values() if math.isfinite(v))
+
+
+def test_amplification_by_hand_and_as_a_bound():
+    af = make_af({'4': 2.0, '6': 0.01, '8': 0.0}, {'4': 1.0, '6': 1.0, '8': 1.0})
+    # 4 METs: SHR 10 -> 12 (20 / 2 = 11), HHR 11 -> 12 (23 / 1 = 23)
+    assert amplification(af, 'SV', '4') == pytest.approx(22.0 / 2.0 + 23.0 / 1.0)
+    # 6 METs: a 0.01 change on 10 is ill conditioned: (10 + 10.01) / 0.01 + 23
+    assert amplification(af, 'SV', '6') == pytest.approx(20.01 / 0.01 + 23.0)
+    assert amplification(af, 'SV', '8') == math.inf          # no SHR change at all
+    # every mean off by at most e (relative): the VCI moves by at most VCI * e * amplification
+    e = 1e-4
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        moved = {s: {m: {k: {'mean': v['mean'] * (1 + e * rng.uniform(-1, 1)), 'sd': 1.0}
+                         for k, v in run.items()} for m, run in series.items()} for s, series in af.items()}
+        a, b = compute_vci(af)['SV'], compute_vci(moved)['SV']
+        for g in ('4', '6'):
+            assert abs(b[g] - a[g]) <= a[g] * e * amplification(af, 'SV', g) * 1.01
 
 
 def test_vci_per_variable_and_zero_denominator():

@@ -116,6 +116,18 @@ def direction(d_shr: float, d_hhr: float, scale_shr: float = 0.0, scale_hhr: flo
     return combine_directions(series_direction(d_shr, scale_shr), series_direction(d_hhr, scale_hhr))
 
 
+def amplification(af: dict, var: str, grade: str) -> float:
+    """How much the VCI of `var` at `grade` amplifies relative errors of the run means, to first
+    order: |dVCI| / VCI <= e * amplification when every run mean is off by at most e (relative).
+    It is the sum over SHR and HHR of (|q_rest| + |q_ex|) / |q_ex - q_rest|: large (ill
+    conditioned) where a series hardly changes from rest; inf when it does not change at all."""
+    total = 0.0
+    for name in ('SHR', 'HHR'):
+        q0, q1 = _means(af[name], var, grade)
+        total += (abs(q0) + abs(q1)) / abs(q1 - q0) if q1 != q0 else math.inf
+    return total
+
+
 def is_relevant(value) -> bool:
     """VCI >= 1.15 or <= 0.85 (None / NaN: False)."""
     return value is not None and math.isfinite(value) and (value >= RELEVANT_HIGH or value <= RELEVANT_LOW)
