@@ -53,8 +53,9 @@ def test_methods_agree_on_beat_metrics():
     ref = Simulator(p, initial_state=y, method='rodas4', rtol=1e-7).run_beats([0.8] * 2)
     # p_lved is read at mitral closure, which the shipped set (variant J, a slower-closing mitral
     # leaflet) puts on the steep early rise of the LV pressure: a small error in the closure time
-    # is a larger one in p_lved. Measured against rtol 1e-7: 6.7e-3 at rodas4 rtol 1e-3 (the
-    # real-time default), 2.5e-3 at 3e-4; every other metric within 3.2e-3.
+    # is a larger one in p_lved. Measured against rtol 1e-7 (integrator of main 3a26bd6): 7.7e-3
+    # at rodas4 rtol 1e-3, 4.4e-3 at rodas3 1e-3 (the real-time default); every other metric of
+    # these runs within 1.4e-3.
     for method, rtol, tol, tol_lved in (('rodas4', 1e-3, 5e-3, 1e-2), ('rodas3', 1e-4, 2e-3, 2e-3),
                                         ('ode23s', 1e-4, 5e-3, 5e-3)):
         m = Simulator(p, initial_state=y, method=method, rtol=rtol).run_beats([0.8] * 2)
