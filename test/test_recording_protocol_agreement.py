@@ -20,7 +20,7 @@ SEED = 1
 # while the best-conditioned VCIs agree to 1e-4. So: every run mean must agree within
 # MAX_REL_MEAN, and every VCI within what that agreement allows, VCI * MAX_REL_MEAN *
 # sum over SHR, HHR of (|q_rest| + |q_ex|) / |q_ex - q_rest| (first order).
-# Measured at BEATS = 150 (seed 1, rtol 3e-4, variant J): run means within 7.2e-5 (P_pvn, HHR
+# Measured at BEATS = 150 (seed 1, rtol 3e-4, variant J, integrator before main 3a26bd6): run means within 7.2e-5 (P_pvn, HHR
 # 6 METs); max |dVCI| / (VCI * amplification) 2.4e-5; median |dVCI| 6.1e-5; 48/48 marks equal.
 # (Before, with variant C, the bound was |dVCI| / max(1, VCI) < 0.004: 0.026 now at V_la,ed.)
 MAX_REL_MEAN = 5e-4
