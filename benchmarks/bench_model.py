@@ -4,25 +4,29 @@
 Prints
   (a) the real-time factor of one patient at 70 bpm (sinus rhythm, constant RR) over BEATS beats
       with the default integrator (numba-compiled Rosenbrock RODAS3, adaptive steps, leaflet stops
-      located) and, measured in turn in the same run, with the one before issue 15 (RODAS4, stops
-      only clamped after the step), with steps per beat and CPU time per step,
+      located, numba's reference counts plain: model/refcounts.py) and, measured in turn in the
+      same run in a child process with numba's atomic reference counts, the default integrator
+      and the one before issue 15 (RODAS4, stops only clamped after the step), with steps per
+      beat and CPU time per step,
   (b) the same work done by scipy.integrate.solve_ivp (LSODA, rtol 1e-6) on the same right-hand
       side written in plain Python (fewer beats, scaled per simulated second), and the ratio,
   (c) the largest relative deviation of any per-beat metric of both paths from a much
       smaller-step reference (fixed-step RK4, dt = 1e-5 s) over 10 beats (goal <= 2.5e-3),
 and ends with one line (default integrator): realtime_factor=<x> speedup_vs_scipy=<y> max_rel_error=<z>
 
-Timings are medians of REPEATS runs, measured both as CPU time of this process (what one core
-delivers; used for the figures in the last line, robust when the machine is shared) and as wall
-clock (also printed, with the load average).
+Timings are medians of REPEATS runs, measured as CPU time of the process that runs them (what
+one core delivers; robust when the machine is shared; the load average is printed).
 Usage: benchmarks/bench_model.py [--beats N] [--scipy-beats M] [--repeats R]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -31,12 +35,46 @@ from scipy.integrate import solve_ivp
 from af_hemo_ros.model import METRIC_NAMES, Simulator, default_parameters
 from af_hemo_ros.model.circulation import N_SIGNAL, N_STATE, pack_parameters, rhs
 from af_hemo_ros.model.metrics import ROW_COLUMN
+from af_hemo_ros.model.simulator import integrator_before_issue_15
 from af_hemo_ros.model.heart import atrial_timing, ventricular_timing
 
 RR_70 = 60.0 / 70.0
-DEFAULT = 'default integrator (rodas3, stops located, rtol 1e-3)'
-BEFORE = 'before issue 15 (rodas4, stops clamped, rtol 1e-3)'
-PATHS = {DEFAULT: {}, BEFORE: dict(method='rodas4', locate_stops=False, hold_after_reject=False)}
+DEFAULT = 'default integrator (rodas3, stops located, rtol 1e-3, plain refcounts)'
+DEFAULT_ATOMIC = 'default integrator, atomic refcounts'
+BEFORE = 'before issue 15 (rodas4, stops clamped, rtol 1e-3, atomic refcounts)'
+PATHS = {DEFAULT: {}, DEFAULT_ATOMIC: {}, BEFORE: integrator_before_issue_15(1e-3)}
+ATOMIC_PATHS = (DEFAULT_ATOMIC, BEFORE)       # timed in a child process (AF_HEMO_ATOMIC_REFCOUNTS=1)
+
+
+def time_paths(p, y_ss, beats, names) -> dict:
+    """{name: (CPU s, accepted steps per beat, redone steps per beat)} of `beats` beats at 70 bpm."""
+    out = {}
+    for name in names:
+        sim = Simulator(p, atria_active=True, initial_state=y_ss, **PATHS[name])
+        c0 = time.process_time()
+        rows = sim._run(np.full(beats, RR_70), np.empty(0), np.empty((0, N_SIGNAL)))
+        out[name] = (time.process_time() - c0, float(rows[:, ROW_COLUMN['n_steps']].mean()),
+                     float(rows[:, ROW_COLUMN['n_rejected']].mean()))
+    return out
+
+
+def child_timing(beats: int) -> dict:
+    """time_paths of ATOMIC_PATHS in a fresh process with numba's atomic reference counts."""
+    env = dict(os.environ, AF_HEMO_ATOMIC_REFCOUNTS='1')
+    out = subprocess.run([sys.executable, __file__, '--child-timing', str(beats)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    return {k: tuple(v) for k, v in json.loads(out.splitlines()[-1]).items()}
+
+
+def _child_main(beats: int) -> int:
+    from af_hemo_ros.model.refcounts import plain_refcounts
+    assert not plain_refcounts()
+    p = default_parameters()
+    start = Simulator(p, atria_active=True)
+    start.reset_to_steady_state(RR_70)
+    Simulator(p).run_beats([RR_70] * 2)
+    print(json.dumps(time_paths(p, start.state, beats, ATOMIC_PATHS)))
+    return 0
 
 
 # ------------------------------------------------------------------ plain-Python right-hand side
@@ -73,7 +111,8 @@ def python_rhs(t, y, p, t_start, rr, pw_prev):
         th, om = y[14 + k], y[18 + k]
         ar = (1 - math.cos(th)) ** 2 / ar_den
         flow = math.copysign(CQ * ar * math.sqrt(abs(dp)), dp)
-        F = (p.K_p * dp * math.cos(th) - p.K_f * om + p.K_b * flow * math.cos(th)
+        K_p, K_f = (p.K_p_mi, p.K_f_mi) if k == 0 else (p.K_p, p.K_f)   # the mitral's own
+        F = (K_p * dp * math.cos(th) - K_f * om + p.K_b * flow * math.cos(th)
              - (K_v * flow * math.sin(2 * th) if flow > 0 else 0.0))
         gate = (F > 0 and th < math.radians(th_max_deg)) or (F < 0 and th > th_min)
         dy[14 + k] = om
@@ -162,6 +201,8 @@ def check_same_rhs(p, y):
 
 # ------------------------------------------------------------------ main
 def main() -> int:
+    if len(sys.argv) == 3 and sys.argv[1] == '--child-timing':
+        return _child_main(int(sys.argv[2]))
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--beats', type=int, default=300)
     ap.add_argument('--scipy-beats', type=int, default=3)
@@ -175,31 +216,29 @@ def main() -> int:
     start.reset_to_steady_state(RR_70)
     y_ss = start.state
 
-    # (a) compiled fast path: the default integrator and the one before issue 15, interleaved
+    # (a) compiled fast path: the default integrator here (plain reference counts, model/refcounts.py)
+    # and, in a child process with numba's atomic reference counts, the default integrator and the
+    # one before issue 15 (as it ran then), one repeat each in turn
     Simulator(p).run_beats([RR_70] * 2)          # load the compiled kernel from cache
     cpu = {name: [] for name in PATHS}
-    wall = {name: [] for name in PATHS}
     steps = {}
     for _ in range(args.repeats):
-        for name, kw in PATHS.items():
-            sim = Simulator(p, atria_active=True, initial_state=y_ss, **kw)
-            c0, w0 = time.process_time(), time.perf_counter()
-            rows = sim._run(np.full(args.beats, RR_70), np.empty(0), np.empty((0, N_SIGNAL)))
-            cpu[name].append(time.process_time() - c0)
-            wall[name].append(time.perf_counter() - w0)
-            steps[name] = (rows[:, ROW_COLUMN['n_steps']].mean(), rows[:, ROW_COLUMN['n_rejected']].mean())
+        for name, (t_cpu, n_acc, n_rej) in (list(time_paths(p, y_ss, args.beats, [DEFAULT]).items())
+                                            + list(child_timing(args.beats).items())):
+            cpu[name].append(t_cpu)
+            steps[name] = (n_acc, n_rej)
     sim_seconds = args.beats * RR_70
     for name in PATHS:
         t_cpu = statistics.median(cpu[name])
         n_acc, n_rej = steps[name]
         print(f'(a) {name}: {args.beats} beats = {sim_seconds:.1f} s simulated in {t_cpu * 1e3:.1f} ms CPU '
-              f'(median of {args.repeats}) -> {sim_seconds / t_cpu:.0f}x real time on one core; wall clock '
-              f'{statistics.median(wall[name]) * 1e3:.1f} ms; per beat {n_acc:.0f} accepted + {n_rej:.0f} '
-              f'redone steps, {t_cpu / args.beats / (n_acc + n_rej) * 1e6:.2f} us per step')
+              f'(median of {args.repeats}) -> {sim_seconds / t_cpu:.0f}x real time on one core; per beat '
+              f'{n_acc:.0f} accepted + {n_rej:.0f} redone steps, {t_cpu / args.beats / (n_acc + n_rej) * 1e6:.2f} '
+              'us per step')
     t_fast = statistics.median(cpu[DEFAULT])
     rt_factor = sim_seconds / t_fast
-    print(f'    default vs before issue 15: {statistics.median(cpu[BEFORE]) / t_fast:.2f}x less CPU per beat '
-          f'(load average {os.getloadavg()[0]:.1f}; both measured in turn in this run)')
+    print(f'    CPU per beat, before issue 15 / default: {statistics.median(cpu[BEFORE]) / t_fast:.2f} '
+          f'(load average {os.getloadavg()[0]:.1f}; measured in turn in this run)')
 
     # (b) scipy LSODA on the plain-Python RHS
     diff = check_same_rhs(p, y_ss)
@@ -219,6 +258,8 @@ def main() -> int:
         [RR_70] * n_cmp)
     names = [n for n in METRIC_NAMES if n not in ('beat_index', 't_start_s', 'rr_s', 'heart_rate_bpm')]
     for name, kw in PATHS.items():
+        if name == DEFAULT_ATOMIC:
+            continue          # the same numbers as DEFAULT (bit-identical)
         fast = Simulator(p, atria_active=True, initial_state=y_ss, **kw).run_beats([RR_70] * n_cmp)
         rel = {n: float(np.max(np.abs(fast[n] / ref[n] - 1.0))) for n in names}
         worst = max(rel, key=rel.get)

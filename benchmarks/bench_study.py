@@ -6,10 +6,10 @@
 Prints, per repetition, the wall time, the simulated beats per second and the slowest run,
 then the median. With --jobs 1 the runs happen in this process, and the beats per CPU-second
 printed are the per-core throughput (robust when the machine is shared; wall time is not).
---compare-before runs the 12 runs in this process twice in turn, run by run: with today's
-integrator at the study's rtol and with the integrator before issue 15 (RODAS4, leaflet stops
-only clamped, rtol 3e-4, the study's setting then), and prints beats per CPU-second of both, their
-ratio, and the ratio to the issue's quoted baseline (12 x 5,050 beats in 37-43 s on 2 cores,
+--compare-before runs the 12 runs twice in turn, run by run: in this process with today's
+integrator at the study's rtol, and in a child process with the integrator before issue 15
+(RODAS4, leaflet stops only clamped, rtol 3e-4, numba's atomic reference counts: as the study ran
+then), and prints beats per CPU-second of both (steady-state searches included), their ratio, and the ratio to the issue's quoted baseline (12 x 5,050 beats in 37-43 s on 2 cores,
 i.e. about 700-800 beats/s per core). The machine may be shared: compare ratios within one
 invocation.
 """
@@ -17,18 +17,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import pathlib
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
 
 from af_hemo_ros.analysis.protocol import assemble, protocol_specs, write_outputs
 from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many, run_one
+from af_hemo_ros.model.simulator import integrator_before_issue_15
 
 # issue 15's figure for the study before its work, per core: 12 x 5,050 beats in 37-43 s on 2 cores
 ISSUE_BASELINE_BEATS_PER_CORE_S = (12 * 5050 / 43.0 / 2, 12 * 5050 / 37.0 / 2)
-BEFORE_ISSUE_15 = (3e-4, dict(method='rodas4', locate_stops=False, hold_after_reject=False))
+BEFORE_ISSUE_15 = (3e-4, integrator_before_issue_15(3e-4))
 
 
 def _baseline_text(per_core: float) -> str:
@@ -37,31 +40,51 @@ def _baseline_text(per_core: float) -> str:
             f'({lo:.0f}-{hi:.0f} beats/s per core)')
 
 
+def _timed_run(spec, rtol, solver) -> float:
+    c0 = time.process_time()
+    run_one(dataclasses.replace(spec, rtol=rtol), solver=solver)
+    return time.process_time() - c0
+
+
+def _child_before(beats: int, warmup: int, index: int) -> int:
+    """One protocol run with the integrator before issue 15, in a process with numba's atomic
+    reference counts (as it ran then); prints its CPU seconds."""
+    from af_hemo_ros.model.refcounts import plain_refcounts
+    assert not plain_refcounts()
+    run_one(protocol_specs(10, 10, seed=1)[0])          # load the compiled kernel
+    print(_timed_run(protocol_specs(beats, warmup, seed=1)[index], *BEFORE_ISSUE_15))
+    return 0
+
+
 def compare_before(args) -> int:
     specs = protocol_specs(args.beats, args.warmup, seed=1, rtol=args.rtol)
     run_one(protocol_specs(10, 10, seed=1)[0])          # load the compiled kernel
     total = sum(s.beats + s.warmup for s in specs)
     rtol_now = args.rtol if args.rtol is not None else STUDY_RTOL
-    paths = {f'now (default integrator, rtol {rtol_now:g})': (rtol_now, {}),
-             f'before issue 15 (rodas4, stops clamped, rtol {BEFORE_ISSUE_15[0]:g})': BEFORE_ISSUE_15}
-    cpu = {name: 0.0 for name in paths}
-    for spec in specs:
-        for name, (rtol, solver) in paths.items():
-            c0 = time.process_time()
-            run_one(dataclasses.replace(spec, rtol=rtol), solver=solver)
-            cpu[name] += time.process_time() - c0
+    now = f'now (default integrator, rtol {rtol_now:g}, plain refcounts)'
+    before = f'before issue 15 (rodas4, stops clamped, rtol {BEFORE_ISSUE_15[0]:g}, atomic refcounts)'
+    cpu = {now: 0.0, before: 0.0}
+    env = dict(os.environ, AF_HEMO_ATOMIC_REFCOUNTS='1')
+    for i, spec in enumerate(specs):       # in turn, run by run; the old path in a child process
+        cpu[now] += _timed_run(spec, rtol_now, {})
+        out = subprocess.run([sys.executable, __file__, '--child-before', str(args.beats), str(args.warmup),
+                              str(i)], env=env, check=True, capture_output=True, text=True).stdout
+        cpu[before] += float(out.splitlines()[-1])
         print(f'  {spec.name}: ' + ', '.join(f'{c:.1f}' for c in cpu.values()) + ' s CPU so far',
               file=sys.stderr, flush=True)
     per_core = {name: total / c for name, c in cpu.items()}
-    for name in paths:
+    for name in cpu:
         print(f'{name}: {cpu[name]:.1f} s CPU for 12 runs x ({args.warmup} + {args.beats}) beats -> '
               f'{per_core[name]:.0f} beats/s per core; {_baseline_text(per_core[name])}')
-    now, before = per_core.values()
-    print(f'per-core throughput now / before issue 15, measured in turn in this run: {now / before:.2f}x')
+    print(f'per-core throughput now / before issue 15, measured in turn in this run: '
+          f'{per_core[now] / per_core[before]:.2f}x (load average {os.getloadavg()[0]:.1f})')
     return 0
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) == 4 and argv[0] == '--child-before':
+        return _child_before(*(int(a) for a in argv[1:]))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--beats', type=int, default=5000)
     ap.add_argument('--warmup', type=int, default=DEFAULT_WARMUP_BEATS)

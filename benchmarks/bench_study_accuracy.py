@@ -18,12 +18,12 @@ import time
 
 from af_hemo_ros.analysis.protocol import assemble, protocol_specs
 from af_hemo_ros.analysis.runner import run_one
+from af_hemo_ros.model.simulator import integrator_before_issue_15
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, RESULT_KEYS
 
-BEFORE_ISSUE_15 = dict(method='rodas4', locate_stops=False, hold_after_reject=False)
 SETTINGS = {   # name: (rtol, Simulator keywords)
-    'before issue 15: rodas4, rtol 3e-4': (3e-4, BEFORE_ISSUE_15),
-    'before issue 15: rodas4, rtol 1e-3': (1e-3, BEFORE_ISSUE_15),
+    'before issue 15: rodas4, rtol 3e-4': (3e-4, integrator_before_issue_15(3e-4)),
+    'before issue 15: rodas4, rtol 1e-3': (1e-3, integrator_before_issue_15(1e-3)),
     'now: default method, rtol 1e-3': (1e-3, {}),
     'now: default method, rtol 5e-4': (5e-4, {}),
     'now: default method, rtol 3e-4': (3e-4, {}),

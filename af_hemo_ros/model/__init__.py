@@ -1,7 +1,12 @@
 """ROS-free Korakianitis & Shi heart/circulation model (see docs/model.md)."""
+import os
+
 from .jit_cache import ensure_fresh_cache
+from .refcounts import use_plain_refcounts
 
 ensure_fresh_cache()      # before any compiled kernel is loaded from numba's on-disk cache
+if os.environ.get('AF_HEMO_ATOMIC_REFCOUNTS') != '1':    # opt-out, for benchmarks/bench_model.py
+    use_plain_refcounts()     # before the first kernel runs (model/refcounts.py)
 
 from .circulation import N_STATE, SIGNAL_NAMES, SIGNAL_UNITS, STATE_NAMES, initial_state, total_volume  # noqa: E402
 from .exercise import exercise_heart_rate, parameters_at_met  # noqa: E402

@@ -41,6 +41,17 @@ DEFAULT_RK4_DT_S = 5e-5
 # end-diastolic values are read at mitral closure, on the steep LV pressure rise: a leaflet
 # 0.005 rad off moved p_lved by 4e-3 (bench_model), 0.0005 rad by 2.8e-3, at the same cost
 DEFAULT_ATOL = (0.05, 0.05, 0.5, 0.0005, 0.5)
+
+
+def integrator_before_issue_15(rtol: float) -> dict:
+    """Simulator keywords that reproduce the integrator before issue 15 at ``rtol`` (RODAS4,
+    leaflet stops only clamped after the step, step growth after a rejection, the leaflet
+    tolerances then), for benchmarks that measure old against new in one run."""
+    scale = rtol / DEFAULT_RTOL
+    return dict(method='rodas4', locate_stops=False, hold_after_reject=False,
+                atol=tuple(a * scale for a in (0.05, 0.05, 0.5, 0.005, 5.0)))
+
+
 # integrator tolerance for finding steady states: the beat-to-beat jitter of the adaptive steps
 # (~rtol/10 on a metric) stays below STEADY_STATE_TOL_FLOOR, the smallest tolerance honoured
 STEADY_STATE_RTOL = 1e-5
@@ -110,7 +121,7 @@ class Simulator:
         h_max_s: largest adaptive step [s]; locate_stops: redo a step in which a leaflet reaches
         its stop up to that instant (default) instead of only clamping after it;
         hold_after_reject: no step growth right after a rejected step (default). The settings
-        before issue 15 were method='rodas4', locate_stops=False, hold_after_reject=False.
+        before issue 15: integrator_before_issue_15(rtol).
     """
 
     def __init__(self, parameters: Parameters | None = None, atria_active: bool = True,
