@@ -5,8 +5,11 @@
 Runs the paper protocol (analysis/protocol.py: SR, SHR, HHR at 1, 4, 6, 8 METs, seed 1) in this
 process with each integrator setting below, interleaved run by run, and compares every run mean
 and every VCI with a tight reference (the default method at rtol 1e-5). Prints, per setting, the
-largest change of a run mean [%], the largest change of a VCI, and the CPU time and beats per
-CPU-second (steady-state search included, as `af-hemo study` runs them).
+largest change of a run mean [%], the largest change of a VCI relative to max(1, VCI) (a VCI of
+two tiny changes from rest is ill-conditioned, e.g. V_laed at 4 METs), and the CPU time and
+beats per CPU-second (steady-state search included, as `af-hemo study` runs them; all settings
+in this process, so with the same reference counting: bench_study.py --compare-before times the
+old path as it ran).
 """
 from __future__ import annotations
 
@@ -52,7 +55,7 @@ def main(argv=None) -> int:
     ref_vci = assemble(ref)['vci']
     beats = sum(s.beats + s.warmup for s in specs)
     print(f'{len(specs)} runs x ({args.warmup} + {args.beats}) beats; reference: default method at rtol {REFERENCE[0]:g}')
-    print(f'{"setting":44s} {"max run-mean change":>20s} {"max VCI change":>15s} {"CPU s":>7s} {"beats/CPU-s":>12s}')
+    print(f'{"setting":44s} {"max run-mean change":>20s} {"max VCI change / max(1, VCI)":>28s} {"CPU s":>7s} {"beats/CPU-s":>12s}')
     for n in names[:-1]:
         worst_mean = (0.0, '')
         for r, rr in zip(results[n], ref):
@@ -65,8 +68,8 @@ def main(argv=None) -> int:
         for key in RESULT_KEYS:
             for g in EXERCISE_GRADES:
                 a, b = vci[key][g], ref_vci[key][g]
-                if math.isfinite(a) and math.isfinite(b):
-                    worst_vci = max(worst_vci, (abs(a - b), f'{key} {g} MET'))
+                if math.isfinite(a) and math.isfinite(b):    # relative to max(1, VCI), as docs/recording.md
+                    worst_vci = max(worst_vci, (abs(a - b) / max(1.0, abs(b)), f'{key} {g} MET'))
         print(f'{n:44s} {worst_mean[0]:9.3f} % {worst_mean[1]:>22s}  {worst_vci[0]:6.3f} {worst_vci[1]:>18s} '
               f'{cpu[n]:7.1f} {beats / cpu[n]:12.0f}')
     print(f'{"reference":44s} {"":>20s} {"":>15s} {cpu["reference"]:7.1f} {beats / cpu["reference"]:12.0f}')
