@@ -16,7 +16,7 @@ import pytest
 import rclpy
 from mcap.reader import make_reader
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from af_hemo_msgs.msg import BeatMetrics, HemodynamicState, PatientEvent, PatientInfo
@@ -43,7 +43,10 @@ class FakePatient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('fake_patient', context=self.context)
-        data = QoSProfile(depth=50)
+        # keep every sample until the recorder has it: at 500 states/s a depth-50 history was
+        # 0.1 s of slack, and a recorder stalled longer than that on a loaded machine lost
+        # states (what the tests check is the recorder, not DDS history sizing)
+        data = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_state = self.node.create_publisher(HemodynamicState, '/fake_patient/state', data)
         self.pub_beat = self.node.create_publisher(BeatMetrics, '/fake_patient/beat', data)
