@@ -1,5 +1,5 @@
-"""model/refcounts.py: numba's reference counts are plain in a process that imports the model,
-atomic on request, the results bit-identical, and the condition that makes plain counts exact
+"""model/refcounts.py: numba's reference counts are atomic by default (plain ones leak), plain
+on request (AF_HEMO_PLAIN_REFCOUNTS=1, benchmarks), the results bit-identical, and the condition that makes plain counts exact
 (no kernel releases the GIL) holds for the whole package."""
 import json
 import os
@@ -22,14 +22,15 @@ print(json.dumps({'plain': plain_refcounts(), 'metrics': m.tobytes().hex()}))
 def _probe(atomic: bool) -> dict:
     env = dict(os.environ)
     env.pop('AF_HEMO_ATOMIC_REFCOUNTS', None)
-    if atomic:
-        env['AF_HEMO_ATOMIC_REFCOUNTS'] = '1'
+    env.pop('AF_HEMO_PLAIN_REFCOUNTS', None)
+    if not atomic:
+        env['AF_HEMO_PLAIN_REFCOUNTS'] = '1'
     out = subprocess.run([sys.executable, '-c', PROBE], env=env, check=True, capture_output=True,
                          text=True, timeout=600).stdout
     return json.loads(out.splitlines()[-1])
 
 
-def test_plain_refcounts_by_default_atomic_on_request_and_the_same_numbers():
+def test_atomic_refcounts_by_default_plain_on_request_and_the_same_numbers():
     plain, atomic = _probe(atomic=False), _probe(atomic=True)
     assert plain['plain'] is True and atomic['plain'] is False
     assert plain['metrics'] == atomic['metrics']

@@ -1,4 +1,7 @@
-"""numba's array reference counts as plain (non-atomic) increments in this process.
+"""numba's array reference counts as plain (non-atomic) increments in this process — OFF by
+default, on with ``AF_HEMO_PLAIN_REFCOUNTS=1`` (benchmarks only): in numba's non-atomic mode
+memory is not freed (the simulator leaked ~20 KB per beat; a 1x node's RSS grew 18.6 MiB per
+minute in ``bench_node.py --soak``), so it measures the cost of atomic counts, nothing more.
 
 Every array a compiled function receives is reference-counted when it enters and leaves the
 function. numba does that with atomic (lock-prefixed) instructions, and in the integrator's
