@@ -18,9 +18,9 @@ Timings are medians of REPEATS runs, measured as CPU time of the process that ru
 one core delivers; robust when the machine is shared; the load average is printed).
 Usage: benchmarks/bench_model.py [--beats N] [--scipy-beats M] [--repeats R]
 """
+from __future__ import annotations
 import os as _os
 _os.environ.setdefault('AF_HEMO_PLAIN_REFCOUNTS', '1')   # what the 'plain refcounts' rows measure (model/refcounts.py)
-from __future__ import annotations
 
 import argparse
 import json

@@ -13,9 +13,9 @@ then), and prints beats per CPU-second of both (steady-state searches included),
 i.e. about 700-800 beats/s per core). The machine may be shared: compare ratios within one
 invocation.
 """
+from __future__ import annotations
 import os as _os
 _os.environ.setdefault('AF_HEMO_PLAIN_REFCOUNTS', '1')   # what the 'plain refcounts' rows measure (model/refcounts.py)
-from __future__ import annotations
 
 import argparse
 import dataclasses
