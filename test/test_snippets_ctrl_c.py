@@ -69,7 +69,9 @@ def set_up(probe, node: str) -> bool:
         clients = probe.get_client_names_and_types_by_node(node, '/')
     except Exception:          # the node left the graph between the calls
         return False
-    return any(name == BEATS for name, _ in topics) or any(name in (SET_EXERCISE, LAST_PARAMETER_CLIENT) for name, _ in clients)
+    # client snippets (coach, tuner): interrupted once the node exists, as before — a SIGINT
+    # inside wait_for_service makes rclpy raise RCLError (context invalid), a known open defect
+    return any(name == BEATS for name, _ in topics) or bool(clients) or not topics
 
 
 @pytest.mark.parametrize('code, node', SNIPPETS)
