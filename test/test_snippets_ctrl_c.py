@@ -2,8 +2,8 @@
 and examples/record_protocol.py, exit 0 after SIGINT without a traceback.
 
 Each program is interrupted only once it is visibly running (its node's subscription to the
-patient's beats is in the ROS graph — its last set-up step before spinning —, or it printed the
-line that says where it is), so the test does not race the program's start-up: a SIGINT between
+patient's beats, or the service client it waits on, is in the ROS graph — its last set-up step
+before spinning or waiting —, or it printed the line that says where it is), so the test does not race the program's start-up: a SIGINT between
 create_node and create_subscription makes rclpy's handler shut the context down under the
 program (seen once under load: RCLError "context is invalid").
 """
@@ -60,8 +60,9 @@ LAST_PARAMETER_CLIENT = '/virtual_patient/set_parameters_atomically'   # AsyncPa
 
 
 def set_up(probe, node: str) -> bool:
-    """Has ``node`` made its last set-up step before spinning: its subscription to the beats,
-    or its set_exercise client (coach), or its parameter clients (tuner)?"""
+    """Has ``node`` made its last set-up step before spinning or waiting: its subscription to
+    the beats, or its set_exercise client (coach), or its parameter clients (tuner)? No patient
+    runs here, so the client snippets are interrupted inside wait_for_service(s)."""
     if node not in probe.get_node_names():
         return False
     try:
@@ -69,16 +70,31 @@ def set_up(probe, node: str) -> bool:
         clients = probe.get_client_names_and_types_by_node(node, '/')
     except Exception:          # the node left the graph between the calls
         return False
-    # client snippets (coach, tuner): interrupted once the node exists, as before — a SIGINT
-    # inside wait_for_service makes rclpy raise RCLError (context invalid), a known open defect
-    return any(name == BEATS for name, _ in topics) or bool(clients) or not topics
+    return (any(name == BEATS for name, _ in topics)
+            or any(name in (SET_EXERCISE, LAST_PARAMETER_CLIENT) for name, _ in clients))
 
 
-@pytest.mark.parametrize('code, node', SNIPPETS)
-def test_snippet_exits_0_quietly_on_ctrl_c(ros, tmp_path, code, node):
+def ignore_sigint():
+    """The child starts with SIGINT ignored, as a program started with ``&`` from a shell script
+    does: Python then installs no KeyboardInterrupt handler, so the SIGINT only reaches rclpy's
+    own handler, which shuts the context down under whatever call is running (the path a
+    terminal's Ctrl-C also takes when it lands inside an rclpy call)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# 'background' only for the snippets that wait on a service, the call rclpy's shutdown lands in
+# deterministically there. A subscription snippet's SIGINT lands in the first milliseconds of
+# rclpy.spin, where rclpy's own executor start-up races the shutdown when Python ignores SIGINT
+# (seen under load, 2 of ~60 runs: a hang, an error from wait_for_ready_callbacks) — outside the
+# snippet's code; with a terminal's handler those snippets are tested above.
+WAITING = [p for p in SNIPPETS if 'wait_for_service' in p.values[0]]
+
+
+def interrupt_once_running(ros, tmp_path, code: str, node: str, **popen_kwargs):
+    """Run the snippet, SIGINT it once it is set up; it must exit 0 without a traceback."""
     script = tmp_path / 'snippet.py'
     script.write_text(code)
-    with managed_process(['python', str(script)], cwd=tmp_path) as proc:
+    with managed_process(['python', str(script)], cwd=tmp_path, **popen_kwargs) as proc:
         running = ros.spin_until(lambda: set_up(ros.probe, node) or proc.poll() is not None, 60)
         if not running or proc.poll() is not None:
             proc.kill()
@@ -88,6 +104,16 @@ def test_snippet_exits_0_quietly_on_ctrl_c(ros, tmp_path, code, node):
     assert proc.returncode == 0, err
     assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err
     assert 'Exception' not in err, err
+
+
+@pytest.mark.parametrize('code, node', SNIPPETS)
+def test_snippet_exits_0_quietly_on_ctrl_c(ros, tmp_path, code, node):
+    interrupt_once_running(ros, tmp_path, code, node)
+
+
+@pytest.mark.parametrize('code, node', WAITING)
+def test_waiting_snippet_exits_0_quietly_when_rclpy_shuts_down_under_it(ros, tmp_path, code, node):
+    interrupt_once_running(ros, tmp_path, code, node, preexec_fn=ignore_sigint)
 
 
 def test_record_protocol_example_exits_0_quietly_on_ctrl_c(tmp_path):
