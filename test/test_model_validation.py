@@ -105,3 +105,31 @@ def test_validate_prints_the_goal_and_the_papers_trend_check(capsys):
     for name, paper in (('systolic P_sas', '+43.0'), ('diastolic P_sas', '+19.0'), ('cardiac output', '+160.0')):
         line = next(l for l in text.splitlines() if l.strip().startswith(name))
         assert line.split('paper')[1].split()[0] == paper and ('ok' in line.split() or 'OFF' in line.split())
+
+
+def test_calibration_objective_weighs_the_papers_trends_like_entries():
+    """Residuals: 16 relative differences per fitted column, plus the three rest -> 8 METs trends
+    when both end columns are fitted, a trend off by 5 points weighing as an entry off by 5 %."""
+    from af_hemo_ros.model.validation import paper_value
+
+    class Constructed(calibration.Table2Objective):
+        def summaries(self, values):      # every entry 2 % above the paper, CO at 8 METs 10 % above
+            out = {m: {k: {'mean': 1.02 * paper_value(k, m)} for k in RESULT_KEYS} for m in self.columns}
+            if 8 in out:
+                out[8]['CO'] = {'mean': 1.10 * paper_value('CO', 8)}
+            return out
+
+    v = calibration.variants()['J']
+    x = list(v.free)
+    r = Constructed(v)(x)
+    assert r.size == 64 + 3
+    assert r[:64][list(RESULT_KEYS).index('CO') + 48] == pytest.approx(0.10)
+    assert r[:64].sum() == pytest.approx(63 * 0.02 + 0.10)
+    # trends by hand: systolic and diastolic as Table 2 (+43.4 / +19.0 %), CO 1.10/1.02 x Table 2's
+    co = 100.0 * (1.10 * 13.50 / (1.02 * 5.20) - 1.0)
+    syst = 100.0 * (172.60 / 120.39 - 1.0)
+    dias = 100.0 * (88.58 / 74.44 - 1.0)
+    assert r[64:] == pytest.approx([0.01 * (syst - 43.0), 0.01 * (dias - 19.0), 0.01 * (co - 160.0)])
+    # a fold without the 1- or the 8-MET column has no trend residuals
+    assert Constructed(v, columns=(4, 6, 8))(x).size == 48
+    assert Constructed(v, columns=(1, 4, 8))(x).size == 51

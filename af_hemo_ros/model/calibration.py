@@ -4,8 +4,11 @@ Policy (model.md §12, docs/model.md "Calibration on all of Table 2"): the four 
 Table 2 (64 entries) are calibration data; the AF results are the test and never enter here.
 The structural variants are declared in ``data/calibration_variants.yaml`` (written before any
 fit on the exercise columns). For a variant, the objective is the vector of relative differences
-ours/paper - 1 of the 16 variables in each fitted column, solved with
-scipy.optimize.least_squares (trust-region reflective, bounded).
+ours/paper - 1 of the 16 variables in each fitted column and, when the 1- and 8-MET columns are
+both fitted, the paper's rest -> 8 METs trends of systolic and diastolic P_sas and CO (+43 / +19 /
++160 %, ratios of Table 2's own entries), each residual in units of its goal's tolerance (±5 % for
+an entry, ±5 percentage points for a trend); solved with scipy.optimize.least_squares
+(trust-region reflective, bounded).
 
 * ``af-hemo calibrate`` fits the chosen variant (``config/resting_calibrated.yaml``'s
   provenance, or ``--variant``) on all four columns from the declared starting point and writes
@@ -40,7 +43,8 @@ from .metrics import RESULT_KEYS, summarize
 from .parameters import (DEFAULT_PARAMETER_FILE, Parameters, default_parameter_path, load_parameter_file,
                          save_parameters)
 from .simulator import Simulator, run_to_steady_state
-from .validation import RESTING_HR_BPM, SR_LEVELS, paper_value
+from .validation import (ENTRY_TOLERANCE_PERCENT, PAPER_TREND_PERCENT, RESTING_HR_BPM, SR_LEVELS, TREND_TOLERANCE_PP,
+                         paper_value, trend_percent)
 
 CALIBRATION_RTOL = 1e-4
 """Integrator tolerance of the fits: 10x the accuracy of the real-time default; the adaptive-step
@@ -56,6 +60,8 @@ FD_STEP = 1e-2
 """Relative finite-difference step of the Jacobian: 1e-2 keeps the residual changes (~1e-3) far
 above the steady-state resolution of an evaluation (~1e-4); 1e-3 let fits stall early."""
 FITTED_VARIANTS_FILE = 'calibration_variants_fitted.yaml'
+TREND_COLUMNS = (1, 8)
+"""The paper's trend check compares rest (1 MET) with vigorous exercise (8 METs)."""
 CV_SELECTION_SLACK = 1.10
 """A variant with fewer free parameters is preferred within 10 % of the best CV error."""
 STUDY_VARIANTS_FACTOR = 1.5
@@ -157,7 +163,19 @@ class Table2Objective:
 
     def __call__(self, values) -> np.ndarray:
         s = self.summaries(values)
-        return np.array([s[m][k]['mean'] / paper_value(k, m) - 1.0 for m in self.columns for k in RESULT_KEYS])
+        entries = [s[m][k]['mean'] / paper_value(k, m) - 1.0 for m in self.columns for k in RESULT_KEYS]
+        # a trend residual of one tolerance (5 pp) weighs as much as an entry off by one (5 %)
+        weight = ENTRY_TOLERANCE_PERCENT / 100.0 / TREND_TOLERANCE_PP
+        trends = [weight * (t - PAPER_TREND_PERCENT[k]) for k, t in trends_percent(s).items()]
+        return np.array(entries + trends)
+
+
+def trends_percent(summaries: dict[int, dict]) -> dict[str, float]:
+    """The rest -> 8 METs change [%] of the paper's trend variables; {} without both columns."""
+    if TREND_COLUMNS[0] not in summaries or TREND_COLUMNS[1] not in summaries:
+        return {}
+    rest, peak = (summaries[m] for m in TREND_COLUMNS)
+    return {k: trend_percent(rest[k]['mean'], peak[k]['mean']) for k in PAPER_TREND_PERCENT}
 
 
 def errors_percent(summaries: dict[int, dict]) -> dict[str, dict[str, float]]:
@@ -187,7 +205,7 @@ def fit(variant: Variant, columns=SR_LEVELS, x0=None, base: Parameters | None = 
     summaries = obj.summaries(sol.x)
     return {'variant': variant.name, 'columns': list(obj.columns),
             'values': {n: float(v) for n, v in zip(names, sol.x)},
-            'errors': errors_percent(summaries), 'evaluations': obj.evaluations,
+            'errors': errors_percent(summaries), 'trends': trends_percent(summaries), 'evaluations': obj.evaluations,
             'seconds': time.perf_counter() - t0, 'status': str(sol.message)}
 
 
@@ -215,6 +233,7 @@ def cross_validate(variant: Variant, progress=None) -> dict:
             progress(f'{variant.name}: fold without {m} MET done ({f["evaluations"]} evaluations)')
     return {'variant': variant.name, 'description': variant.description, 'n_free': variant.n_free,
             'values': full['values'], 'in_sample': error_stats(full['errors']), 'in_sample_errors': full['errors'],
+            'in_sample_trends': full['trends'],
             'cv': error_stats(held_out), 'cv_errors': held_out, 'folds': folds}
 
 
@@ -273,16 +292,19 @@ def study_variants(results: dict[str, dict]) -> list[str]:
 
 
 def variant_table(results: dict[str, dict], chosen: str | None = None) -> str:
-    """Markdown: per variant the in-sample and the cross-validated Table 2 error side by side."""
+    """Markdown: per variant the in-sample and the cross-validated Table 2 error side by side,
+    and the in-sample rest -> 8 METs trends (paper +43 / +19 / +160 %)."""
     lines = ['| variant | free | in-sample rms % | in-sample max % | in-sample within ±5 % | '
-             'CV rms % | CV max % | CV within ±5 % | description |',
-             '|---|---|---|---|---|---|---|---|---|']
+             'CV rms % | CV max % | CV within ±5 % | trend syst / dias / CO % | description |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for n, r in results.items():
         mark = f'**{n}** (chosen)' if n == chosen else n
         i, c = r['in_sample'], r['cv']
+        t = r.get('in_sample_trends') or {}
+        trend = ' / '.join(f'{t[k]:+.1f}' for k in PAPER_TREND_PERCENT) if t else 'n/a'
         lines.append(f'| {mark} | {r["n_free"]} | {i["rms_percent"]:.2f} | {i["max_abs_percent"]:.1f} | '
                      f'{i["within_5"]}/{i["entries"]} | {c["rms_percent"]:.2f} | {c["max_abs_percent"]:.1f} | '
-                     f'{c["within_5"]}/{c["entries"]} | {r["description"]} |')
+                     f'{c["within_5"]}/{c["entries"]} | {trend} | {r["description"]} |')
     return '\n'.join(lines)
 
 
@@ -295,7 +317,7 @@ def save_fitted_variants(results: dict, chosen: str, path=None) -> Path:
     path = Path(path) if path else fitted_variants_path()
     doc = {'chosen': chosen, 'study_variants': study_variants(results),
            'calibrated_on': 'study.md Table 2, sinus rhythm, 1/4/6/8 METs (64 entries); no AF data',
-           'variants': {n: {k: r[k] for k in ('description', 'n_free', 'values', 'in_sample', 'cv', 'folds')
+           'variants': {n: {k: r[k] for k in ('description', 'n_free', 'values', 'in_sample', 'in_sample_trends', 'cv', 'folds')
                             if k in r} | ({'twin_of': r['twin_of']} if r.get('twin_of') else {})
                         for n, r in results.items()}}
     header = ('Generated by `af-hemo calibrate --variants` (af_hemo_ros/model/calibration.py):\n'
@@ -335,6 +357,7 @@ def provenance(variant: Variant, result: dict) -> dict:
             'calibrated_on': 'study.md Table 2, sinus rhythm, 1/4/6/8 METs (64 entries); no AF data',
             'free_parameters': result['values'], 'in_sample_rms_percent': round(stats['rms_percent'], 3),
             'in_sample_within_5_percent': f'{stats["within_5"]}/{stats["entries"]}',
+            'trend_rest_to_8_met_percent': {k: round(t, 2) for k, t in result.get('trends', {}).items()},
             'command': 'af-hemo calibrate --install'}
 
 
@@ -350,6 +373,8 @@ def format_fit(variant: Variant, result: dict) -> str:
     lines.append(f'rms {stats["rms_percent"]:.2f} %, max {stats["max_abs_percent"]:.1f} %, '
                  f'{stats["within_5"]}/{stats["entries"]} within +/-5 %; {result["evaluations"]} model evaluations, '
                  f'{result["seconds"]:.1f} s ({result["status"]})')
+    for k, t in result.get('trends', {}).items():
+        lines.append(f'trend rest -> 8 METs {k:<11} ours {t:+.1f} %, paper {PAPER_TREND_PERCENT[k]:+.1f} %')
     return '\n'.join(lines)
 
 
@@ -426,8 +451,8 @@ def run(args) -> int:
         elif args.install:      # the chosen variant's in-sample fit = what `af-hemo calibrate` refits
             v = variants()[chosen]
             fitted = v.parameters(starting_point(), [results[chosen]['values'][n] for n in v.free])
-            _write_set(fitted, v, {'values': results[chosen]['values'], 'errors': results[chosen]['in_sample_errors']},
-                       default_parameter_path())
+            _write_set(fitted, v, {'values': results[chosen]['values'], 'errors': results[chosen]['in_sample_errors'],
+                                   'trends': results[chosen].get('in_sample_trends', {})}, default_parameter_path())
         return 0
     fitted, result = calibrate(args.variant)
     v = variants()[args.variant] if args.variant else variants()[result['variant']]

@@ -28,6 +28,7 @@ RESTING_HR_BPM = 70.0
 # the paper's rest -> 8 METs response in SR (study.md, under Table 2) [% change]
 PAPER_TREND_PERCENT = {'P_sas_syst': 43.0, 'P_sas_dias': 19.0, 'CO': 160.0}
 TREND_TOLERANCE_PP = 5.0
+ENTRY_TOLERANCE_PERCENT = 5.0
 GOAL_WITHIN_5 = 60          # issue 11: >= 60 of 64 entries within +/-5 %, none beyond +/-10 %
 
 
@@ -71,12 +72,17 @@ def percent_errors(result: dict) -> dict:
                   for k in RESULT_KEYS} for met in result['sr']}
 
 
+def trend_percent(rest: float, peak: float) -> float:
+    """Change from rest to peak exercise [%]."""
+    return 100.0 * (peak / rest - 1.0)
+
+
 def trend_check(result: dict) -> dict:
     """{var: {'ours': %, 'paper': %, 'ok': bool}} of the rest -> 8 METs change of systolic and
     diastolic P_sas and CO, against the paper's +43 / +19 / +160 % (within 5 percentage points)."""
     out = {}
     for k, paper in PAPER_TREND_PERCENT.items():
-        ours = 100.0 * (result['sr']['8'][k]['mean'] / result['sr']['1'][k]['mean'] - 1.0)
+        ours = trend_percent(result['sr']['1'][k]['mean'], result['sr']['8'][k]['mean'])
         out[k] = {'ours': ours, 'paper': paper, 'ok': abs(ours - paper) <= TREND_TOLERANCE_PP}
     return out
 
