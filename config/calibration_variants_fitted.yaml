@@ -18,1491 +18,1595 @@ variants:
       the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1051.0621102020427
-      E_lv_min: 0.0755989041555454
-      R_par: 0.0261402901709031
-      T_pwb_1s: 0.9169519463888295
+      stressed_volume_ml: 1049.7668915896763
+      E_lv_min: 0.07371695294496228
+      R_par: 0.029360132932368763
+      T_pwb_1s: 0.9150691308339038
     in_sample:
-      rms_percent: 4.503304030256315
-      max_abs_percent: 20.688764022420393
+      rms_percent: 4.6048733693020765
+      max_abs_percent: 20.479146181249586
       within_5: 55
-      within_10: 61
+      within_10: 62
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 48.694443466932235
+      P_sas_dias: 25.704960585169424
+      CO: 174.47928265510183
     cv:
-      rms_percent: 5.408652162923524
-      max_abs_percent: 21.109644914966097
-      within_5: 51
+      rms_percent: 5.572365282236559
+      max_abs_percent: 21.414806595329683
+      within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.8941915096575
-          E_lv_min: 0.08047610680014564
-          R_par: 0.023871730070767483
-          T_pwb_1s: 0.9226512863978261
-        evaluations: 50
+          stressed_volume_ml: 1054.2666067992257
+          E_lv_min: 0.08080260952793848
+          R_par: 0.023669744868649454
+          T_pwb_1s: 0.9227696019444761
+        evaluations: 39
       '4':
         values:
-          stressed_volume_ml: 1051.3698241605362
-          E_lv_min: 0.07593096783801292
-          R_par: 0.025525183727545545
-          T_pwb_1s: 0.9163896840740928
-        evaluations: 19
+          stressed_volume_ml: 1049.6915037748843
+          E_lv_min: 0.07372519207568268
+          R_par: 0.028780787475216084
+          T_pwb_1s: 0.9137905829008316
+        evaluations: 33
       '6':
         values:
-          stressed_volume_ml: 1051.8968519536793
-          E_lv_min: 0.07466565480701061
-          R_par: 0.026038087526654072
-          T_pwb_1s: 0.9141466945699157
-        evaluations: 45
+          stressed_volume_ml: 1050.4738005631946
+          E_lv_min: 0.07340782821176295
+          R_par: 0.02832974295341853
+          T_pwb_1s: 0.9130889767187723
+        evaluations: 27
       '8':
         values:
-          stressed_volume_ml: 1052.3666828329092
-          E_lv_min: 0.07492453896175887
-          R_par: 0.025822993950822316
-          T_pwb_1s: 0.9168148876453472
-        evaluations: 20
+          stressed_volume_ml: 1052.404844405371
+          E_lv_min: 0.07485151811451253
+          R_par: 0.025996549863741756
+          T_pwb_1s: 0.916793626904226
+        evaluations: 28
   A-mean:
     description: k = 0.5 fixed, P-wave with the same sqrt law, exercise volume from
       the initial state; durations from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1051.0621102020427
-      E_lv_min: 0.0755989041555454
-      R_par: 0.0261402901709031
-      T_pwb_1s: 0.9169519463888295
+      stressed_volume_ml: 1049.7668915896763
+      E_lv_min: 0.07371695294496228
+      R_par: 0.029360132932368763
+      T_pwb_1s: 0.9150691308339038
     in_sample:
-      rms_percent: 4.503304030256315
-      max_abs_percent: 20.688764022420393
+      rms_percent: 4.6048733693020765
+      max_abs_percent: 20.479146181249586
       within_5: 55
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 48.694443466932235
+      P_sas_dias: 25.704960585169424
+      CO: 174.47928265510183
+    cv:
+      rms_percent: 5.572365282236559
+      max_abs_percent: 21.414806595329683
+      within_5: 50
       within_10: 61
       entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1054.2666067992257
+          E_lv_min: 0.08080260952793848
+          R_par: 0.023669744868649454
+          T_pwb_1s: 0.9227696019444761
+        evaluations: 39
+      '4':
+        values:
+          stressed_volume_ml: 1049.6915037748843
+          E_lv_min: 0.07372519207568268
+          R_par: 0.028780787475216084
+          T_pwb_1s: 0.9137905829008316
+        evaluations: 33
+      '6':
+        values:
+          stressed_volume_ml: 1050.4738005631946
+          E_lv_min: 0.07340782821176295
+          R_par: 0.02832974295341853
+          T_pwb_1s: 0.9130889767187723
+        evaluations: 27
+      '8':
+        values:
+          stressed_volume_ml: 1052.404844405371
+          E_lv_min: 0.07485151811451253
+          R_par: 0.025996549863741756
+          T_pwb_1s: 0.916793626904226
+        evaluations: 28
+    twin_of: A
+  B:
+    description: k fitted, P-wave with the same exponent (k_a = k)
+    n_free: 5
+    values:
+      stressed_volume_ml: 1056.4770257535276
+      E_lv_min: 0.07271428921048856
+      R_par: 0.025370345140814266
+      T_pwb_1s: 0.9158025900490931
+      timing_exponent: 0.38297210101374507
+    in_sample:
+      rms_percent: 3.8661268261372093
+      max_abs_percent: 15.74745926483897
+      within_5: 59
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 40.84210291716541
+      P_sas_dias: 21.334361409449198
+      CO: 161.16744787966292
     cv:
-      rms_percent: 5.408652162923524
-      max_abs_percent: 21.109644914966097
+      rms_percent: 4.5873522206125985
+      max_abs_percent: 16.28450799140808
+      within_5: 57
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1058.7097211835408
+          E_lv_min: 0.07600156363672884
+          R_par: 0.023967417440431717
+          T_pwb_1s: 0.9207719131963514
+          timing_exponent: 0.39086562860421914
+        evaluations: 31
+      '4':
+        values:
+          stressed_volume_ml: 1057.7008216421762
+          E_lv_min: 0.07129683329060052
+          R_par: 0.024807123190446888
+          T_pwb_1s: 0.9123059672591355
+          timing_exponent: 0.3802526113112771
+        evaluations: 52
+      '6':
+        values:
+          stressed_volume_ml: 1057.1150351802203
+          E_lv_min: 0.07262818419489157
+          R_par: 0.025264834067036585
+          T_pwb_1s: 0.9139766212766997
+          timing_exponent: 0.3918786960066651
+        evaluations: 37
+      '8':
+        values:
+          stressed_volume_ml: 1054.0777367979417
+          E_lv_min: 0.07313968382199713
+          R_par: 0.02553908828843996
+          T_pwb_1s: 0.9167794994316647
+          timing_exponent: 0.37925764953511915
+        evaluations: 46
+  B-mean:
+    description: k fitted, P-wave with the same exponent (k_a = k); durations from
+      the running-mean RR
+    n_free: 5
+    values:
+      stressed_volume_ml: 1056.4770257535276
+      E_lv_min: 0.07271428921048856
+      R_par: 0.025370345140814266
+      T_pwb_1s: 0.9158025900490931
+      timing_exponent: 0.38297210101374507
+    in_sample:
+      rms_percent: 3.8661268261372093
+      max_abs_percent: 15.74745926483897
+      within_5: 59
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 40.84210291716541
+      P_sas_dias: 21.334361409449198
+      CO: 161.16744787966292
+    cv:
+      rms_percent: 4.5873522206125985
+      max_abs_percent: 16.28450799140808
+      within_5: 57
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1058.7097211835408
+          E_lv_min: 0.07600156363672884
+          R_par: 0.023967417440431717
+          T_pwb_1s: 0.9207719131963514
+          timing_exponent: 0.39086562860421914
+        evaluations: 31
+      '4':
+        values:
+          stressed_volume_ml: 1057.7008216421762
+          E_lv_min: 0.07129683329060052
+          R_par: 0.024807123190446888
+          T_pwb_1s: 0.9123059672591355
+          timing_exponent: 0.3802526113112771
+        evaluations: 52
+      '6':
+        values:
+          stressed_volume_ml: 1057.1150351802203
+          E_lv_min: 0.07262818419489157
+          R_par: 0.025264834067036585
+          T_pwb_1s: 0.9139766212766997
+          timing_exponent: 0.3918786960066651
+        evaluations: 37
+      '8':
+        values:
+          stressed_volume_ml: 1054.0777367979417
+          E_lv_min: 0.07313968382199713
+          R_par: 0.02553908828843996
+          T_pwb_1s: 0.9167794994316647
+          timing_exponent: 0.37925764953511915
+        evaluations: 46
+    twin_of: B
+  C:
+    description: k fitted, P-wave lead and width fixed in seconds (k_a = 0)
+    n_free: 5
+    values:
+      stressed_volume_ml: 1055.1757328108365
+      E_lv_min: 0.07240379783492386
+      R_par: 0.02579562167547195
+      T_pwb_1s: 0.9165035414843342
+      timing_exponent: 0.4058987932497658
+    in_sample:
+      rms_percent: 3.393678387946228
+      max_abs_percent: 12.331612087233001
+      within_5: 59
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.180236035326786
+      P_sas_dias: 21.23021727427361
+      CO: 161.34673046889696
+    cv:
+      rms_percent: 4.051210575955537
+      max_abs_percent: 13.870975023601694
+      within_5: 59
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1055.1818064548577
+          E_lv_min: 0.0732218432146818
+          R_par: 0.025472841161305052
+          T_pwb_1s: 0.9197062158923931
+          timing_exponent: 0.40378940385385703
+        evaluations: 39
+      '4':
+        values:
+          stressed_volume_ml: 1055.9495747964754
+          E_lv_min: 0.07099189517655262
+          R_par: 0.0254090947574831
+          T_pwb_1s: 0.9121543933806271
+          timing_exponent: 0.41163369570289676
+        evaluations: 56
+      '6':
+        values:
+          stressed_volume_ml: 1055.8126056401616
+          E_lv_min: 0.07254219019890167
+          R_par: 0.025216577494334712
+          T_pwb_1s: 0.9154381042146349
+          timing_exponent: 0.41407117238794067
+        evaluations: 56
+      '8':
+        values:
+          stressed_volume_ml: 1053.671461831415
+          E_lv_min: 0.07265166247315095
+          R_par: 0.02571404818331685
+          T_pwb_1s: 0.9172365323241131
+          timing_exponent: 0.3983154646752886
+        evaluations: 31
+  C-mean:
+    description: k fitted, P-wave lead and width fixed in seconds (k_a = 0); durations
+      from the running-mean RR
+    n_free: 5
+    values:
+      stressed_volume_ml: 1055.1757328108365
+      E_lv_min: 0.07240379783492386
+      R_par: 0.02579562167547195
+      T_pwb_1s: 0.9165035414843342
+      timing_exponent: 0.4058987932497658
+    in_sample:
+      rms_percent: 3.393678387946228
+      max_abs_percent: 12.331612087233001
+      within_5: 59
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.180236035326786
+      P_sas_dias: 21.23021727427361
+      CO: 161.34673046889696
+    cv:
+      rms_percent: 4.051210575955537
+      max_abs_percent: 13.870975023601694
+      within_5: 59
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1055.1818064548577
+          E_lv_min: 0.0732218432146818
+          R_par: 0.025472841161305052
+          T_pwb_1s: 0.9197062158923931
+          timing_exponent: 0.40378940385385703
+        evaluations: 39
+      '4':
+        values:
+          stressed_volume_ml: 1055.9495747964754
+          E_lv_min: 0.07099189517655262
+          R_par: 0.0254090947574831
+          T_pwb_1s: 0.9121543933806271
+          timing_exponent: 0.41163369570289676
+        evaluations: 56
+      '6':
+        values:
+          stressed_volume_ml: 1055.8126056401616
+          E_lv_min: 0.07254219019890167
+          R_par: 0.025216577494334712
+          T_pwb_1s: 0.9154381042146349
+          timing_exponent: 0.41407117238794067
+        evaluations: 56
+      '8':
+        values:
+          stressed_volume_ml: 1053.671461831415
+          E_lv_min: 0.07265166247315095
+          R_par: 0.02571404818331685
+          T_pwb_1s: 0.9172365323241131
+          timing_exponent: 0.3983154646752886
+        evaluations: 31
+    twin_of: C
+  D:
+    description: k fitted, k_a fitted
+    n_free: 6
+    values:
+      stressed_volume_ml: 1055.6571832831876
+      E_lv_min: 0.07259872138375739
+      R_par: 0.024714796696484305
+      T_pwb_1s: 0.916857062248473
+      timing_exponent: 0.4027344782733371
+      atrial_timing_exponent: 0.007213414677129051
+    in_sample:
+      rms_percent: 3.426302125211797
+      max_abs_percent: 12.563412305497113
+      within_5: 60
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.184618112173595
+      P_sas_dias: 21.286810630845764
+      CO: 161.41632286678015
+    cv:
+      rms_percent: 4.325508812307614
+      max_abs_percent: 15.57949661139566
+      within_5: 60
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1057.2540155552524
+          E_lv_min: 0.07591945473505769
+          R_par: 0.023807551427546148
+          T_pwb_1s: 0.9210431511880416
+          timing_exponent: 0.4173423268899016
+          atrial_timing_exponent: 0.0010873916517579664
+        evaluations: 34
+      '4':
+        values:
+          stressed_volume_ml: 1057.3261030159742
+          E_lv_min: 0.07120442424248698
+          R_par: 0.024668780615615334
+          T_pwb_1s: 0.9115953704380951
+          timing_exponent: 0.4073766067379984
+          atrial_timing_exponent: 6.76984318438297e-07
+        evaluations: 68
+      '6':
+        values:
+          stressed_volume_ml: 1055.7796297962757
+          E_lv_min: 0.07249871267535514
+          R_par: 0.02513406666357078
+          T_pwb_1s: 0.9153456598775225
+          timing_exponent: 0.41382609421622596
+          atrial_timing_exponent: 0.0100540412766327
+        evaluations: 57
+      '8':
+        values:
+          stressed_volume_ml: 1054.173417761838
+          E_lv_min: 0.07315397699834866
+          R_par: 0.025490337005401004
+          T_pwb_1s: 0.9175412593471727
+          timing_exponent: 0.4017112174935052
+          atrial_timing_exponent: 0.013699196684921028
+        evaluations: 44
+  D-mean:
+    description: k fitted, k_a fitted; durations from the running-mean RR
+    n_free: 6
+    values:
+      stressed_volume_ml: 1055.6571832831876
+      E_lv_min: 0.07259872138375739
+      R_par: 0.024714796696484305
+      T_pwb_1s: 0.916857062248473
+      timing_exponent: 0.4027344782733371
+      atrial_timing_exponent: 0.007213414677129051
+    in_sample:
+      rms_percent: 3.426302125211797
+      max_abs_percent: 12.563412305497113
+      within_5: 60
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.184618112173595
+      P_sas_dias: 21.286810630845764
+      CO: 161.41632286678015
+    cv:
+      rms_percent: 4.325508812307614
+      max_abs_percent: 15.57949661139566
+      within_5: 60
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1057.2540155552524
+          E_lv_min: 0.07591945473505769
+          R_par: 0.023807551427546148
+          T_pwb_1s: 0.9210431511880416
+          timing_exponent: 0.4173423268899016
+          atrial_timing_exponent: 0.0010873916517579664
+        evaluations: 34
+      '4':
+        values:
+          stressed_volume_ml: 1057.3261030159742
+          E_lv_min: 0.07120442424248698
+          R_par: 0.024668780615615334
+          T_pwb_1s: 0.9115953704380951
+          timing_exponent: 0.4073766067379984
+          atrial_timing_exponent: 6.76984318438297e-07
+        evaluations: 68
+      '6':
+        values:
+          stressed_volume_ml: 1055.7796297962757
+          E_lv_min: 0.07249871267535514
+          R_par: 0.02513406666357078
+          T_pwb_1s: 0.9153456598775225
+          timing_exponent: 0.41382609421622596
+          atrial_timing_exponent: 0.0100540412766327
+        evaluations: 57
+      '8':
+        values:
+          stressed_volume_ml: 1054.173417761838
+          E_lv_min: 0.07315397699834866
+          R_par: 0.025490337005401004
+          T_pwb_1s: 0.9175412593471727
+          timing_exponent: 0.4017112174935052
+          atrial_timing_exponent: 0.013699196684921028
+        evaluations: 44
+    twin_of: D
+  E:
+    description: k fitted, k_a = 0, no exercise volume change
+    n_free: 5
+    values:
+      stressed_volume_ml: 1038.1153011407273
+      E_lv_min: 0.07126299792072825
+      R_par: 0.024077832645301646
+      T_pwb_1s: 0.9161243189900216
+      timing_exponent: 0.35162108475238013
+    in_sample:
+      rms_percent: 3.7618810173571444
+      max_abs_percent: 10.34055112360901
+      within_5: 53
+      within_10: 63
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 43.241838548872444
+      P_sas_dias: 24.1926510057112
+      CO: 165.71548795640476
+    cv:
+      rms_percent: 4.515482711101095
+      max_abs_percent: 13.988751696620561
       within_5: 51
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.8941915096575
-          E_lv_min: 0.08047610680014564
-          R_par: 0.023871730070767483
-          T_pwb_1s: 0.9226512863978261
-        evaluations: 50
+          stressed_volume_ml: 1030.0742812203805
+          E_lv_min: 0.07450239514896959
+          R_par: 0.024377293449222133
+          T_pwb_1s: 0.9201653806607685
+          timing_exponent: 0.4038839186647089
+        evaluations: 31
       '4':
         values:
-          stressed_volume_ml: 1051.3698241605362
-          E_lv_min: 0.07593096783801292
-          R_par: 0.025525183727545545
-          T_pwb_1s: 0.9163896840740928
-        evaluations: 19
+          stressed_volume_ml: 1038.0298781288934
+          E_lv_min: 0.07020472144635503
+          R_par: 0.024022815977720022
+          T_pwb_1s: 0.9117217953132716
+          timing_exponent: 0.35715940796429596
+        evaluations: 61
       '6':
         values:
-          stressed_volume_ml: 1051.8968519536793
-          E_lv_min: 0.07466565480701061
-          R_par: 0.026038087526654072
-          T_pwb_1s: 0.9141466945699157
-        evaluations: 45
-      '8':
-        values:
-          stressed_volume_ml: 1052.3666828329092
-          E_lv_min: 0.07492453896175887
-          R_par: 0.025822993950822316
-          T_pwb_1s: 0.9168148876453472
+          stressed_volume_ml: 1041.8919047412496
+          E_lv_min: 0.07198673743351475
+          R_par: 0.02321607195596366
+          T_pwb_1s: 0.9157338200689351
+          timing_exponent: 0.3560401927414794
         evaluations: 20
-    twin_of: A
-  B:
-    description: k fitted, P-wave with the same exponent (k_a = k)
-    n_free: 5
-    values:
-      stressed_volume_ml: 1056.7301917531165
-      E_lv_min: 0.07272830724394569
-      R_par: 0.02471625508893512
-      T_pwb_1s: 0.9159040243099611
-      timing_exponent: 0.3800395398723154
-    in_sample:
-      rms_percent: 3.863211542981141
-      max_abs_percent: 15.614806806579995
-      within_5: 56
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.525517584293292
-      max_abs_percent: 16.104051018946265
-      within_5: 56
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1057.9007619945714
-          E_lv_min: 0.07493145390614267
-          R_par: 0.024135677776856355
-          T_pwb_1s: 0.9201131426480657
-          timing_exponent: 0.38056738733479395
-        evaluations: 26
-      '4':
-        values:
-          stressed_volume_ml: 1058.1798586561317
-          E_lv_min: 0.07105261577402919
-          R_par: 0.02512788355195392
-          T_pwb_1s: 0.9118290480931013
-          timing_exponent: 0.37700712270444237
-        evaluations: 51
-      '6':
-        values:
-          stressed_volume_ml: 1057.160195324865
-          E_lv_min: 0.07288433533072781
-          R_par: 0.024945480109349338
-          T_pwb_1s: 0.9140776054665459
-          timing_exponent: 0.39550562099978376
-        evaluations: 38
       '8':
         values:
-          stressed_volume_ml: 1054.6712230909898
-          E_lv_min: 0.07327871321522829
-          R_par: 0.025316214557586026
-          T_pwb_1s: 0.9167851871738428
-          timing_exponent: 0.3735566359295314
-        evaluations: 39
-  B-mean:
-    description: k fitted, P-wave with the same exponent (k_a = k); durations from
-      the running-mean RR
-    n_free: 5
-    values:
-      stressed_volume_ml: 1056.7301917531165
-      E_lv_min: 0.07272830724394569
-      R_par: 0.02471625508893512
-      T_pwb_1s: 0.9159040243099611
-      timing_exponent: 0.3800395398723154
-    in_sample:
-      rms_percent: 3.863211542981141
-      max_abs_percent: 15.614806806579995
-      within_5: 56
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.525517584293292
-      max_abs_percent: 16.104051018946265
-      within_5: 56
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1057.9007619945714
-          E_lv_min: 0.07493145390614267
-          R_par: 0.024135677776856355
-          T_pwb_1s: 0.9201131426480657
-          timing_exponent: 0.38056738733479395
-        evaluations: 26
-      '4':
-        values:
-          stressed_volume_ml: 1058.1798586561317
-          E_lv_min: 0.07105261577402919
-          R_par: 0.02512788355195392
-          T_pwb_1s: 0.9118290480931013
-          timing_exponent: 0.37700712270444237
-        evaluations: 51
-      '6':
-        values:
-          stressed_volume_ml: 1057.160195324865
-          E_lv_min: 0.07288433533072781
-          R_par: 0.024945480109349338
-          T_pwb_1s: 0.9140776054665459
-          timing_exponent: 0.39550562099978376
-        evaluations: 38
-      '8':
-        values:
-          stressed_volume_ml: 1054.6712230909898
-          E_lv_min: 0.07327871321522829
-          R_par: 0.025316214557586026
-          T_pwb_1s: 0.9167851871738428
-          timing_exponent: 0.3735566359295314
-        evaluations: 39
-    twin_of: B
-  C:
-    description: k fitted, P-wave lead and width fixed in seconds (k_a = 0)
-    n_free: 5
-    values:
-      stressed_volume_ml: 1055.474120742087
-      E_lv_min: 0.07272218221605178
-      R_par: 0.024902848984640773
-      T_pwb_1s: 0.9166290909666648
-      timing_exponent: 0.4096473958226767
-    in_sample:
-      rms_percent: 3.394091466980047
-      max_abs_percent: 12.465487481190207
-      within_5: 60
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.1287817323511495
-      max_abs_percent: 13.780079177153116
-      within_5: 59
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1055.6936985485909
-          E_lv_min: 0.07423566378451553
-          R_par: 0.02474381735992328
-          T_pwb_1s: 0.9203462777099043
-          timing_exponent: 0.40884915390255056
-        evaluations: 38
-      '4':
-        values:
-          stressed_volume_ml: 1056.1383658151542
-          E_lv_min: 0.07097512064269296
-          R_par: 0.02598758086130901
-          T_pwb_1s: 0.912228108297
-          timing_exponent: 0.41167730993996715
+          stressed_volume_ml: 1041.747121837602
+          E_lv_min: 0.0726401743192993
+          R_par: 0.024772573361483047
+          T_pwb_1s: 0.9173380398828334
+          timing_exponent: 0.355499951547771
         evaluations: 58
-      '6':
-        values:
-          stressed_volume_ml: 1055.235824607497
-          E_lv_min: 0.07264655254191528
-          R_par: 0.025608438636864284
-          T_pwb_1s: 0.9154060332724071
-          timing_exponent: 0.42655668861248275
-        evaluations: 34
-      '8':
-        values:
-          stressed_volume_ml: 1053.502944151561
-          E_lv_min: 0.07268927284034833
-          R_par: 0.026479876077758268
-          T_pwb_1s: 0.9173686348176788
-          timing_exponent: 0.4025832368398929
-        evaluations: 47
-  C-mean:
-    description: k fitted, P-wave lead and width fixed in seconds (k_a = 0); durations
-      from the running-mean RR
-    n_free: 5
-    values:
-      stressed_volume_ml: 1055.474120742087
-      E_lv_min: 0.07272218221605178
-      R_par: 0.024902848984640773
-      T_pwb_1s: 0.9166290909666648
-      timing_exponent: 0.4096473958226767
-    in_sample:
-      rms_percent: 3.394091466980047
-      max_abs_percent: 12.465487481190207
-      within_5: 60
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.1287817323511495
-      max_abs_percent: 13.780079177153116
-      within_5: 59
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1055.6936985485909
-          E_lv_min: 0.07423566378451553
-          R_par: 0.02474381735992328
-          T_pwb_1s: 0.9203462777099043
-          timing_exponent: 0.40884915390255056
-        evaluations: 38
-      '4':
-        values:
-          stressed_volume_ml: 1056.1383658151542
-          E_lv_min: 0.07097512064269296
-          R_par: 0.02598758086130901
-          T_pwb_1s: 0.912228108297
-          timing_exponent: 0.41167730993996715
-        evaluations: 58
-      '6':
-        values:
-          stressed_volume_ml: 1055.235824607497
-          E_lv_min: 0.07264655254191528
-          R_par: 0.025608438636864284
-          T_pwb_1s: 0.9154060332724071
-          timing_exponent: 0.42655668861248275
-        evaluations: 34
-      '8':
-        values:
-          stressed_volume_ml: 1053.502944151561
-          E_lv_min: 0.07268927284034833
-          R_par: 0.026479876077758268
-          T_pwb_1s: 0.9173686348176788
-          timing_exponent: 0.4025832368398929
-        evaluations: 47
-    twin_of: C
-  D:
-    description: k fitted, k_a fitted
-    n_free: 6
-    values:
-      stressed_volume_ml: 1055.2062987517165
-      E_lv_min: 0.07255033195141385
-      R_par: 0.02590025079178799
-      T_pwb_1s: 0.916143847036003
-      timing_exponent: 0.3958015570686695
-      atrial_timing_exponent: 0.2564836935749049
-    in_sample:
-      rms_percent: 3.739532903528721
-      max_abs_percent: 14.9990978517332
-      within_5: 59
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.669247768622268
-      max_abs_percent: 17.880486257638385
-      within_5: 59
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1057.400038178487
-          E_lv_min: 0.07713033703410932
-          R_par: 0.02304011895080457
-          T_pwb_1s: 0.9219952279998664
-          timing_exponent: 0.42717551215642435
-          atrial_timing_exponent: 0.06016182121096649
-        evaluations: 72
-      '4':
-        values:
-          stressed_volume_ml: 1056.3716916466797
-          E_lv_min: 0.07112501587942019
-          R_par: 0.025080842275479243
-          T_pwb_1s: 0.9119126302024393
-          timing_exponent: 0.40649844783835415
-          atrial_timing_exponent: 0.11421703954867093
-        evaluations: 58
-      '6':
-        values:
-          stressed_volume_ml: 1056.0569155669302
-          E_lv_min: 0.0726854980462256
-          R_par: 0.02545478238721906
-          T_pwb_1s: 0.9149420984604907
-          timing_exponent: 0.41099013860693806
-          atrial_timing_exponent: 0.16958176688251564
-        evaluations: 46
-      '8':
-        values:
-          stressed_volume_ml: 1053.5773544778162
-          E_lv_min: 0.07304908140014818
-          R_par: 0.025783110742072308
-          T_pwb_1s: 0.916996940856069
-          timing_exponent: 0.3965338754379851
-          atrial_timing_exponent: 0.27358890198225
-        evaluations: 38
-  D-mean:
-    description: k fitted, k_a fitted; durations from the running-mean RR
-    n_free: 6
-    values:
-      stressed_volume_ml: 1055.2062987517165
-      E_lv_min: 0.07255033195141385
-      R_par: 0.02590025079178799
-      T_pwb_1s: 0.916143847036003
-      timing_exponent: 0.3958015570686695
-      atrial_timing_exponent: 0.2564836935749049
-    in_sample:
-      rms_percent: 3.739532903528721
-      max_abs_percent: 14.9990978517332
-      within_5: 59
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.669247768622268
-      max_abs_percent: 17.880486257638385
-      within_5: 59
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1057.400038178487
-          E_lv_min: 0.07713033703410932
-          R_par: 0.02304011895080457
-          T_pwb_1s: 0.9219952279998664
-          timing_exponent: 0.42717551215642435
-          atrial_timing_exponent: 0.06016182121096649
-        evaluations: 72
-      '4':
-        values:
-          stressed_volume_ml: 1056.3716916466797
-          E_lv_min: 0.07112501587942019
-          R_par: 0.025080842275479243
-          T_pwb_1s: 0.9119126302024393
-          timing_exponent: 0.40649844783835415
-          atrial_timing_exponent: 0.11421703954867093
-        evaluations: 58
-      '6':
-        values:
-          stressed_volume_ml: 1056.0569155669302
-          E_lv_min: 0.0726854980462256
-          R_par: 0.02545478238721906
-          T_pwb_1s: 0.9149420984604907
-          timing_exponent: 0.41099013860693806
-          atrial_timing_exponent: 0.16958176688251564
-        evaluations: 46
-      '8':
-        values:
-          stressed_volume_ml: 1053.5773544778162
-          E_lv_min: 0.07304908140014818
-          R_par: 0.025783110742072308
-          T_pwb_1s: 0.916996940856069
-          timing_exponent: 0.3965338754379851
-          atrial_timing_exponent: 0.27358890198225
-        evaluations: 38
-    twin_of: D
-  E:
-    description: k fitted, k_a = 0, no exercise volume change
-    n_free: 5
-    values:
-      stressed_volume_ml: 1036.0300558538547
-      E_lv_min: 0.07265266454568486
-      R_par: 0.025057537817286323
-      T_pwb_1s: 0.9168781460449292
-      timing_exponent: 0.39617900804889145
-    in_sample:
-      rms_percent: 3.651522834281247
-      max_abs_percent: 11.054309349641557
-      within_5: 55
-      within_10: 62
-      entries: 64
-    cv:
-      rms_percent: 4.446420614975056
-      max_abs_percent: 12.695792970710784
-      within_5: 52
-      within_10: 60
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1030.4553072774686
-          E_lv_min: 0.07452278208208658
-          R_par: 0.02378392997258183
-          T_pwb_1s: 0.9205502857128798
-          timing_exponent: 0.39917902315102843
-        evaluations: 33
-      '4':
-        values:
-          stressed_volume_ml: 1034.7992046768877
-          E_lv_min: 0.07099318681903395
-          R_par: 0.024825511407308248
-          T_pwb_1s: 0.9128054684579987
-          timing_exponent: 0.39472913507130547
-        evaluations: 47
-      '6':
-        values:
-          stressed_volume_ml: 1038.7378683665445
-          E_lv_min: 0.07286653662475813
-          R_par: 0.025060936591327757
-          T_pwb_1s: 0.9157945819724653
-          timing_exponent: 0.4075064903123743
-        evaluations: 38
-      '8':
-        values:
-          stressed_volume_ml: 1041.1605075173443
-          E_lv_min: 0.0726994870707038
-          R_par: 0.025276771446695656
-          T_pwb_1s: 0.9173938862557888
-          timing_exponent: 0.3706980276645397
-        evaluations: 32
   E-mean:
     description: k fitted, k_a = 0, no exercise volume change; durations from the
       running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1036.0300558538547
-      E_lv_min: 0.07265266454568486
-      R_par: 0.025057537817286323
-      T_pwb_1s: 0.9168781460449292
-      timing_exponent: 0.39617900804889145
+      stressed_volume_ml: 1038.1153011407273
+      E_lv_min: 0.07126299792072825
+      R_par: 0.024077832645301646
+      T_pwb_1s: 0.9161243189900216
+      timing_exponent: 0.35162108475238013
     in_sample:
-      rms_percent: 3.651522834281247
-      max_abs_percent: 11.054309349641557
-      within_5: 55
-      within_10: 62
+      rms_percent: 3.7618810173571444
+      max_abs_percent: 10.34055112360901
+      within_5: 53
+      within_10: 63
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 43.241838548872444
+      P_sas_dias: 24.1926510057112
+      CO: 165.71548795640476
     cv:
-      rms_percent: 4.446420614975056
-      max_abs_percent: 12.695792970710784
-      within_5: 52
-      within_10: 60
+      rms_percent: 4.515482711101095
+      max_abs_percent: 13.988751696620561
+      within_5: 51
+      within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1030.4553072774686
-          E_lv_min: 0.07452278208208658
-          R_par: 0.02378392997258183
-          T_pwb_1s: 0.9205502857128798
-          timing_exponent: 0.39917902315102843
-        evaluations: 33
+          stressed_volume_ml: 1030.0742812203805
+          E_lv_min: 0.07450239514896959
+          R_par: 0.024377293449222133
+          T_pwb_1s: 0.9201653806607685
+          timing_exponent: 0.4038839186647089
+        evaluations: 31
       '4':
         values:
-          stressed_volume_ml: 1034.7992046768877
-          E_lv_min: 0.07099318681903395
-          R_par: 0.024825511407308248
-          T_pwb_1s: 0.9128054684579987
-          timing_exponent: 0.39472913507130547
-        evaluations: 47
+          stressed_volume_ml: 1038.0298781288934
+          E_lv_min: 0.07020472144635503
+          R_par: 0.024022815977720022
+          T_pwb_1s: 0.9117217953132716
+          timing_exponent: 0.35715940796429596
+        evaluations: 61
       '6':
         values:
-          stressed_volume_ml: 1038.7378683665445
-          E_lv_min: 0.07286653662475813
-          R_par: 0.025060936591327757
-          T_pwb_1s: 0.9157945819724653
-          timing_exponent: 0.4075064903123743
-        evaluations: 38
+          stressed_volume_ml: 1041.8919047412496
+          E_lv_min: 0.07198673743351475
+          R_par: 0.02321607195596366
+          T_pwb_1s: 0.9157338200689351
+          timing_exponent: 0.3560401927414794
+        evaluations: 20
       '8':
         values:
-          stressed_volume_ml: 1041.1605075173443
-          E_lv_min: 0.0726994870707038
-          R_par: 0.025276771446695656
-          T_pwb_1s: 0.9173938862557888
-          timing_exponent: 0.3706980276645397
-        evaluations: 32
+          stressed_volume_ml: 1041.747121837602
+          E_lv_min: 0.0726401743192993
+          R_par: 0.024772573361483047
+          T_pwb_1s: 0.9173380398828334
+          timing_exponent: 0.355499951547771
+        evaluations: 58
     twin_of: E
   F:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET
     n_free: 6
     values:
-      stressed_volume_ml: 1058.7388039621087
-      E_lv_min: 0.07243521695214455
-      R_par: 0.025542441454465374
-      T_pwb_1s: 0.9164776571215403
-      timing_exponent: 0.4154493954258444
-      exercise_volume_ml_per_met: -6.4049350991860114
+      stressed_volume_ml: 1056.1650051505283
+      E_lv_min: 0.07220036720916403
+      R_par: 0.025944465155890373
+      T_pwb_1s: 0.9162883096944433
+      timing_exponent: 0.40801914794507155
+      exercise_volume_ml_per_met: -5.716330125942405
     in_sample:
-      rms_percent: 3.3954583858081895
-      max_abs_percent: 12.529031919153354
-      within_5: 60
+      rms_percent: 3.3811830411995727
+      max_abs_percent: 12.097111631869373
+      within_5: 59
       within_10: 62
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.26964714630756
+      P_sas_dias: 21.271704172080398
+      CO: 161.47622307744905
     cv:
-      rms_percent: 4.102105805164489
-      max_abs_percent: 14.312063417349163
+      rms_percent: 4.030985531030656
+      max_abs_percent: 13.909889702941047
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1059.5214095394974
-          E_lv_min: 0.07372164385207149
-          R_par: 0.025058809673211863
-          T_pwb_1s: 0.9198927735214878
-          timing_exponent: 0.4063465483025496
-          exercise_volume_ml_per_met: -6.06310623847884
-        evaluations: 44
+          stressed_volume_ml: 1057.060262739354
+          E_lv_min: 0.07301962724856845
+          R_par: 0.025497276151796738
+          T_pwb_1s: 0.9194769094033747
+          timing_exponent: 0.40335227573818294
+          exercise_volume_ml_per_met: -5.754144904715797
+        evaluations: 35
       '4':
         values:
-          stressed_volume_ml: 1056.782398134216
-          E_lv_min: 0.07124403226187408
-          R_par: 0.02548759428083979
-          T_pwb_1s: 0.9119656097628882
-          timing_exponent: 0.4186125971095788
-          exercise_volume_ml_per_met: -5.887678047904577
-        evaluations: 72
+          stressed_volume_ml: 1054.2554955128762
+          E_lv_min: 0.07091495065589729
+          R_par: 0.025682322118627858
+          T_pwb_1s: 0.91209047545291
+          timing_exponent: 0.4057833993154848
+          exercise_volume_ml_per_met: -5.042653862908415
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1056.7407800875803
-          E_lv_min: 0.07274834563344962
-          R_par: 0.02554314555168995
-          T_pwb_1s: 0.9154529051439272
-          timing_exponent: 0.42506452584565874
-          exercise_volume_ml_per_met: -5.669190610667196
-        evaluations: 47
+          stressed_volume_ml: 1057.1697690430321
+          E_lv_min: 0.0724654279248159
+          R_par: 0.02580647686671524
+          T_pwb_1s: 0.9152968289696896
+          timing_exponent: 0.4195548749820359
+          exercise_volume_ml_per_met: -5.866565059340739
+        evaluations: 45
       '8':
         values:
-          stressed_volume_ml: 1056.5704233110268
-          E_lv_min: 0.07290606377282408
-          R_par: 0.02585354980761566
-          T_pwb_1s: 0.9174102624674215
-          timing_exponent: 0.40104061397192753
-          exercise_volume_ml_per_met: -6.044024726144529
-        evaluations: 44
+          stressed_volume_ml: 1056.419509252677
+          E_lv_min: 0.07289398210122618
+          R_par: 0.025495091130200008
+          T_pwb_1s: 0.9173495956663704
+          timing_exponent: 0.4011872409231689
+          exercise_volume_ml_per_met: -5.983835167008676
+        evaluations: 31
   F-mean:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1058.7388039621087
-      E_lv_min: 0.07243521695214455
-      R_par: 0.025542441454465374
-      T_pwb_1s: 0.9164776571215403
-      timing_exponent: 0.4154493954258444
-      exercise_volume_ml_per_met: -6.4049350991860114
+      stressed_volume_ml: 1056.1650051505283
+      E_lv_min: 0.07220036720916403
+      R_par: 0.025944465155890373
+      T_pwb_1s: 0.9162883096944433
+      timing_exponent: 0.40801914794507155
+      exercise_volume_ml_per_met: -5.716330125942405
     in_sample:
-      rms_percent: 3.3954583858081895
-      max_abs_percent: 12.529031919153354
-      within_5: 60
+      rms_percent: 3.3811830411995727
+      max_abs_percent: 12.097111631869373
+      within_5: 59
       within_10: 62
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.26964714630756
+      P_sas_dias: 21.271704172080398
+      CO: 161.47622307744905
     cv:
-      rms_percent: 4.102105805164489
-      max_abs_percent: 14.312063417349163
+      rms_percent: 4.030985531030656
+      max_abs_percent: 13.909889702941047
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1059.5214095394974
-          E_lv_min: 0.07372164385207149
-          R_par: 0.025058809673211863
-          T_pwb_1s: 0.9198927735214878
-          timing_exponent: 0.4063465483025496
-          exercise_volume_ml_per_met: -6.06310623847884
-        evaluations: 44
+          stressed_volume_ml: 1057.060262739354
+          E_lv_min: 0.07301962724856845
+          R_par: 0.025497276151796738
+          T_pwb_1s: 0.9194769094033747
+          timing_exponent: 0.40335227573818294
+          exercise_volume_ml_per_met: -5.754144904715797
+        evaluations: 35
       '4':
         values:
-          stressed_volume_ml: 1056.782398134216
-          E_lv_min: 0.07124403226187408
-          R_par: 0.02548759428083979
-          T_pwb_1s: 0.9119656097628882
-          timing_exponent: 0.4186125971095788
-          exercise_volume_ml_per_met: -5.887678047904577
-        evaluations: 72
+          stressed_volume_ml: 1054.2554955128762
+          E_lv_min: 0.07091495065589729
+          R_par: 0.025682322118627858
+          T_pwb_1s: 0.91209047545291
+          timing_exponent: 0.4057833993154848
+          exercise_volume_ml_per_met: -5.042653862908415
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1056.7407800875803
-          E_lv_min: 0.07274834563344962
-          R_par: 0.02554314555168995
-          T_pwb_1s: 0.9154529051439272
-          timing_exponent: 0.42506452584565874
-          exercise_volume_ml_per_met: -5.669190610667196
-        evaluations: 47
+          stressed_volume_ml: 1057.1697690430321
+          E_lv_min: 0.0724654279248159
+          R_par: 0.02580647686671524
+          T_pwb_1s: 0.9152968289696896
+          timing_exponent: 0.4195548749820359
+          exercise_volume_ml_per_met: -5.866565059340739
+        evaluations: 45
       '8':
         values:
-          stressed_volume_ml: 1056.5704233110268
-          E_lv_min: 0.07290606377282408
-          R_par: 0.02585354980761566
-          T_pwb_1s: 0.9174102624674215
-          timing_exponent: 0.40104061397192753
-          exercise_volume_ml_per_met: -6.044024726144529
-        evaluations: 44
+          stressed_volume_ml: 1056.419509252677
+          E_lv_min: 0.07289398210122618
+          R_par: 0.025495091130200008
+          T_pwb_1s: 0.9173495956663704
+          timing_exponent: 0.4011872409231689
+          exercise_volume_ml_per_met: -5.983835167008676
+        evaluations: 31
     twin_of: F
   G:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1051.5562282530195
-      E_lv_min: 0.07414882524216833
-      R_par: 0.025621070492983258
-      T_pwb_1s: 0.9170454090765132
+      stressed_volume_ml: 1050.2408989568899
+      E_lv_min: 0.07297435262576536
+      R_par: 0.027488663143724917
+      T_pwb_1s: 0.9155104059216918
     in_sample:
-      rms_percent: 3.8393634869623816
-      max_abs_percent: 15.526531135487332
-      within_5: 57
+      rms_percent: 3.8384127305403104
+      max_abs_percent: 14.83048448536608
+      within_5: 56
       within_10: 62
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 46.899166351199575
+      P_sas_dias: 24.243571389141927
+      CO: 170.93722929519254
     cv:
-      rms_percent: 4.889150028706406
-      max_abs_percent: 19.352495007729754
+      rms_percent: 5.197530765253705
+      max_abs_percent: 18.896020540393565
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.9109944851584
-          E_lv_min: 0.07909385345645303
-          R_par: 0.023867826481418476
-          T_pwb_1s: 0.9225214772649247
-        evaluations: 27
+          stressed_volume_ml: 1052.9833767047946
+          E_lv_min: 0.07862731894608689
+          R_par: 0.024312839682991416
+          T_pwb_1s: 0.9224023282318397
+        evaluations: 38
       '4':
         values:
-          stressed_volume_ml: 1050.6305231593642
-          E_lv_min: 0.07259176246915827
-          R_par: 0.026480173168403908
-          T_pwb_1s: 0.9133254784986897
-        evaluations: 71
+          stressed_volume_ml: 1050.43774160705
+          E_lv_min: 0.07119063061609303
+          R_par: 0.027726971129145215
+          T_pwb_1s: 0.9096728159777219
+        evaluations: 44
       '6':
         values:
-          stressed_volume_ml: 1051.8431808794094
-          E_lv_min: 0.07360588500525474
-          R_par: 0.02654231409586423
-          T_pwb_1s: 0.9151345481397389
-        evaluations: 50
+          stressed_volume_ml: 1051.552233188201
+          E_lv_min: 0.07280383535977021
+          R_par: 0.027703575608093778
+          T_pwb_1s: 0.9140500784426335
+        evaluations: 45
       '8':
         values:
-          stressed_volume_ml: 1052.229993743799
-          E_lv_min: 0.07400206604378821
-          R_par: 0.026044587709566053
-          T_pwb_1s: 0.9179955210310431
-        evaluations: 34
+          stressed_volume_ml: 1051.7276793993087
+          E_lv_min: 0.07372043775077941
+          R_par: 0.02648764402272984
+          T_pwb_1s: 0.9179177780534695
+        evaluations: 40
   G-mean:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state; durations
       from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1051.5562282530195
-      E_lv_min: 0.07414882524216833
-      R_par: 0.025621070492983258
-      T_pwb_1s: 0.9170454090765132
+      stressed_volume_ml: 1050.2408989568899
+      E_lv_min: 0.07297435262576536
+      R_par: 0.027488663143724917
+      T_pwb_1s: 0.9155104059216918
     in_sample:
-      rms_percent: 3.8393634869623816
-      max_abs_percent: 15.526531135487332
-      within_5: 57
+      rms_percent: 3.8384127305403104
+      max_abs_percent: 14.83048448536608
+      within_5: 56
       within_10: 62
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 46.899166351199575
+      P_sas_dias: 24.243571389141927
+      CO: 170.93722929519254
     cv:
-      rms_percent: 4.889150028706406
-      max_abs_percent: 19.352495007729754
+      rms_percent: 5.197530765253705
+      max_abs_percent: 18.896020540393565
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.9109944851584
-          E_lv_min: 0.07909385345645303
-          R_par: 0.023867826481418476
-          T_pwb_1s: 0.9225214772649247
-        evaluations: 27
+          stressed_volume_ml: 1052.9833767047946
+          E_lv_min: 0.07862731894608689
+          R_par: 0.024312839682991416
+          T_pwb_1s: 0.9224023282318397
+        evaluations: 38
       '4':
         values:
-          stressed_volume_ml: 1050.6305231593642
-          E_lv_min: 0.07259176246915827
-          R_par: 0.026480173168403908
-          T_pwb_1s: 0.9133254784986897
-        evaluations: 71
+          stressed_volume_ml: 1050.43774160705
+          E_lv_min: 0.07119063061609303
+          R_par: 0.027726971129145215
+          T_pwb_1s: 0.9096728159777219
+        evaluations: 44
       '6':
         values:
-          stressed_volume_ml: 1051.8431808794094
-          E_lv_min: 0.07360588500525474
-          R_par: 0.02654231409586423
-          T_pwb_1s: 0.9151345481397389
-        evaluations: 50
+          stressed_volume_ml: 1051.552233188201
+          E_lv_min: 0.07280383535977021
+          R_par: 0.027703575608093778
+          T_pwb_1s: 0.9140500784426335
+        evaluations: 45
       '8':
         values:
-          stressed_volume_ml: 1052.229993743799
-          E_lv_min: 0.07400206604378821
-          R_par: 0.026044587709566053
-          T_pwb_1s: 0.9179955210310431
-        evaluations: 34
+          stressed_volume_ml: 1051.7276793993087
+          E_lv_min: 0.07372043775077941
+          R_par: 0.02648764402272984
+          T_pwb_1s: 0.9179177780534695
+        evaluations: 40
     twin_of: G
   H:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds
     n_free: 6
     values:
-      stressed_volume_ml: 1056.5056081054092
-      E_lv_min: 0.07415821948750831
-      R_par: 0.02438080902740967
-      T_pwb_1s: 0.9126576567028553
-      timing_exponent: 0.4057118157182704
-      atrial_timing_exponent: 0.15447048665044813
+      stressed_volume_ml: 1057.3364207759707
+      E_lv_min: 0.07384343071702155
+      R_par: 0.024491919011235853
+      T_pwb_1s: 0.9118010382176833
+      timing_exponent: 0.3898968329067871
+      atrial_timing_exponent: 0.17038437332830733
     in_sample:
-      rms_percent: 3.4030748993679336
-      max_abs_percent: 14.390159303570925
-      within_5: 59
+      rms_percent: 3.432530725418768
+      max_abs_percent: 14.371687569467085
+      within_5: 61
       within_10: 63
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 42.303055052803096
+      P_sas_dias: 22.39252916666834
+      CO: 164.00687469269343
     cv:
-      rms_percent: 4.3993177530761285
-      max_abs_percent: 12.681327905716655
+      rms_percent: 4.941971314111508
+      max_abs_percent: 17.354694557313067
       within_5: 55
-      within_10: 59
+      within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.8836965183018
-          E_lv_min: 0.07780771838221506
-          R_par: 0.023456501314974062
-          T_pwb_1s: 0.9159185192275465
-          timing_exponent: 0.42736046812325085
-          atrial_timing_exponent: 0.15679729199499134
-        evaluations: 45
+          stressed_volume_ml: 1057.1138523113602
+          E_lv_min: 0.07671529260537023
+          R_par: 0.0235584404503445
+          T_pwb_1s: 0.9219099784881167
+          timing_exponent: 0.4270047878605703
+          atrial_timing_exponent: 0.0003464726785961469
+        evaluations: 41
       '4':
         values:
-          stressed_volume_ml: 1058.3327798673038
-          E_lv_min: 0.07403511696899848
-          R_par: 0.024119905242732307
-          T_pwb_1s: 0.9092399938336171
-          timing_exponent: 0.4006257549325302
-          atrial_timing_exponent: 0.20000773043873477
-        evaluations: 60
+          stressed_volume_ml: 1056.0788299849503
+          E_lv_min: 0.07114283490280998
+          R_par: 0.025567464032608758
+          T_pwb_1s: 0.9122040014692256
+          timing_exponent: 0.41162885466093696
+          atrial_timing_exponent: 0.005426317445133897
+        evaluations: 98
       '6':
         values:
-          stressed_volume_ml: 1055.4674225008466
-          E_lv_min: 0.07299881694481843
-          R_par: 0.025485763705081342
-          T_pwb_1s: 0.9147549606489197
-          timing_exponent: 0.4251403781823818
-          atrial_timing_exponent: 0.028761050283479774
-        evaluations: 48
+          stressed_volume_ml: 1055.7978831712235
+          E_lv_min: 0.07252542620891203
+          R_par: 0.025519073657442246
+          T_pwb_1s: 0.9148686065984649
+          timing_exponent: 0.41465482834497386
+          atrial_timing_exponent: 0.017077336589397814
+        evaluations: 92
       '8':
         values:
-          stressed_volume_ml: 1055.3777800519806
-          E_lv_min: 0.07570584014534533
-          R_par: 0.024492600563096694
-          T_pwb_1s: 0.9054631622763377
-          timing_exponent: 0.45920290507171324
-          atrial_timing_exponent: 0.4081803679807939
-        evaluations: 58
+          stressed_volume_ml: 1055.4374889044968
+          E_lv_min: 0.07612862282122748
+          R_par: 0.02424336966315728
+          T_pwb_1s: 0.9056178738004705
+          timing_exponent: 0.47705198869653037
+          atrial_timing_exponent: 0.4037030960492809
+        evaluations: 57
   H-mean:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1056.5056081054092
-      E_lv_min: 0.07415821948750831
-      R_par: 0.02438080902740967
-      T_pwb_1s: 0.9126576567028553
-      timing_exponent: 0.4057118157182704
-      atrial_timing_exponent: 0.15447048665044813
+      stressed_volume_ml: 1057.3364207759707
+      E_lv_min: 0.07384343071702155
+      R_par: 0.024491919011235853
+      T_pwb_1s: 0.9118010382176833
+      timing_exponent: 0.3898968329067871
+      atrial_timing_exponent: 0.17038437332830733
     in_sample:
-      rms_percent: 3.4030748993679336
-      max_abs_percent: 14.390159303570925
-      within_5: 59
+      rms_percent: 3.432530725418768
+      max_abs_percent: 14.371687569467085
+      within_5: 61
       within_10: 63
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 42.303055052803096
+      P_sas_dias: 22.39252916666834
+      CO: 164.00687469269343
     cv:
-      rms_percent: 4.3993177530761285
-      max_abs_percent: 12.681327905716655
+      rms_percent: 4.941971314111508
+      max_abs_percent: 17.354694557313067
       within_5: 55
-      within_10: 59
+      within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.8836965183018
-          E_lv_min: 0.07780771838221506
-          R_par: 0.023456501314974062
-          T_pwb_1s: 0.9159185192275465
-          timing_exponent: 0.42736046812325085
-          atrial_timing_exponent: 0.15679729199499134
-        evaluations: 45
+          stressed_volume_ml: 1057.1138523113602
+          E_lv_min: 0.07671529260537023
+          R_par: 0.0235584404503445
+          T_pwb_1s: 0.9219099784881167
+          timing_exponent: 0.4270047878605703
+          atrial_timing_exponent: 0.0003464726785961469
+        evaluations: 41
       '4':
         values:
-          stressed_volume_ml: 1058.3327798673038
-          E_lv_min: 0.07403511696899848
-          R_par: 0.024119905242732307
-          T_pwb_1s: 0.9092399938336171
-          timing_exponent: 0.4006257549325302
-          atrial_timing_exponent: 0.20000773043873477
-        evaluations: 60
+          stressed_volume_ml: 1056.0788299849503
+          E_lv_min: 0.07114283490280998
+          R_par: 0.025567464032608758
+          T_pwb_1s: 0.9122040014692256
+          timing_exponent: 0.41162885466093696
+          atrial_timing_exponent: 0.005426317445133897
+        evaluations: 98
       '6':
         values:
-          stressed_volume_ml: 1055.4674225008466
-          E_lv_min: 0.07299881694481843
-          R_par: 0.025485763705081342
-          T_pwb_1s: 0.9147549606489197
-          timing_exponent: 0.4251403781823818
-          atrial_timing_exponent: 0.028761050283479774
-        evaluations: 48
+          stressed_volume_ml: 1055.7978831712235
+          E_lv_min: 0.07252542620891203
+          R_par: 0.025519073657442246
+          T_pwb_1s: 0.9148686065984649
+          timing_exponent: 0.41465482834497386
+          atrial_timing_exponent: 0.017077336589397814
+        evaluations: 92
       '8':
         values:
-          stressed_volume_ml: 1055.3777800519806
-          E_lv_min: 0.07570584014534533
-          R_par: 0.024492600563096694
-          T_pwb_1s: 0.9054631622763377
-          timing_exponent: 0.45920290507171324
-          atrial_timing_exponent: 0.4081803679807939
-        evaluations: 58
+          stressed_volume_ml: 1055.4374889044968
+          E_lv_min: 0.07612862282122748
+          R_par: 0.02424336966315728
+          T_pwb_1s: 0.9056178738004705
+          timing_exponent: 0.47705198869653037
+          atrial_timing_exponent: 0.4037030960492809
+        evaluations: 57
     twin_of: H
   I:
     description: C + the mitral flow coefficient CQ_mi fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1055.7099093406525
-      E_lv_min: 0.07401784668994756
-      R_par: 0.023278793882406168
-      T_pwb_1s: 0.9161759126881172
-      timing_exponent: 0.5625329744653583
-      CQ_mi: 264.0970945908202
+      stressed_volume_ml: 1056.1830305311598
+      E_lv_min: 0.07406494552091218
+      R_par: 0.023203799307372545
+      T_pwb_1s: 0.9162982879583634
+      timing_exponent: 0.554698500075789
+      CQ_mi: 266.9150146279697
     in_sample:
-      rms_percent: 2.4580247992112145
-      max_abs_percent: 5.822699835136024
-      within_5: 61
+      rms_percent: 2.4570898081811627
+      max_abs_percent: 5.442823970961519
+      within_5: 60
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.99769414574113
+      P_sas_dias: 19.084972584741557
+      CO: 160.89242654244606
     cv:
-      rms_percent: 2.919166560136979
-      max_abs_percent: 10.720838464035554
+      rms_percent: 2.919891282340517
+      max_abs_percent: 10.811811637703428
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.1090757320258
-          E_lv_min: 0.07494050951081897
-          R_par: 0.022134915687674152
-          T_pwb_1s: 0.9183415245148598
-          timing_exponent: 0.5501155274397401
-          CQ_mi: 270.52125887301395
-        evaluations: 44
+          stressed_volume_ml: 1056.088850486096
+          E_lv_min: 0.0750366994553478
+          R_par: 0.022756022425170472
+          T_pwb_1s: 0.9183984809909004
+          timing_exponent: 0.5514903853205764
+          CQ_mi: 270.1835637975673
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1056.81603198498
-          E_lv_min: 0.07308176865215213
-          R_par: 0.02262194130708535
-          T_pwb_1s: 0.9137575339805308
-          timing_exponent: 0.5434915574782524
-          CQ_mi: 274.5478560407351
-        evaluations: 43
+          stressed_volume_ml: 1056.608937898711
+          E_lv_min: 0.07317347725370453
+          R_par: 0.022763482921302904
+          T_pwb_1s: 0.9137527737077848
+          timing_exponent: 0.5481440851336125
+          CQ_mi: 274.0264273503465
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1055.7099093406525
-          E_lv_min: 0.07401784668994756
-          R_par: 0.023278793882406168
-          T_pwb_1s: 0.9161759126881172
-          timing_exponent: 0.5625329744653583
-          CQ_mi: 264.0970945908202
-        evaluations: 16
+          stressed_volume_ml: 1056.609972879426
+          E_lv_min: 0.07409156360051686
+          R_par: 0.02319784512123642
+          T_pwb_1s: 0.9161763143001906
+          timing_exponent: 0.5546624381453261
+          CQ_mi: 266.88015459847026
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1054.994581149933
-          E_lv_min: 0.07379983841674749
-          R_par: 0.023686395096552765
-          T_pwb_1s: 0.9161731338009796
-          timing_exponent: 0.5461786325479768
-          CQ_mi: 264.1189435788111
-        evaluations: 57
+          stressed_volume_ml: 1055.1266098429103
+          E_lv_min: 0.07388518603954462
+          R_par: 0.023462768568433462
+          T_pwb_1s: 0.9161524968228446
+          timing_exponent: 0.5500497411884205
+          CQ_mi: 262.4603297363878
+        evaluations: 84
   I-mean:
     description: C + the mitral flow coefficient CQ_mi fitted; durations from the
       running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1055.7099093406525
-      E_lv_min: 0.07401784668994756
-      R_par: 0.023278793882406168
-      T_pwb_1s: 0.9161759126881172
-      timing_exponent: 0.5625329744653583
-      CQ_mi: 264.0970945908202
+      stressed_volume_ml: 1056.1830305311598
+      E_lv_min: 0.07406494552091218
+      R_par: 0.023203799307372545
+      T_pwb_1s: 0.9162982879583634
+      timing_exponent: 0.554698500075789
+      CQ_mi: 266.9150146279697
     in_sample:
-      rms_percent: 2.4580247992112145
-      max_abs_percent: 5.822699835136024
-      within_5: 61
+      rms_percent: 2.4570898081811627
+      max_abs_percent: 5.442823970961519
+      within_5: 60
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.99769414574113
+      P_sas_dias: 19.084972584741557
+      CO: 160.89242654244606
     cv:
-      rms_percent: 2.919166560136979
-      max_abs_percent: 10.720838464035554
+      rms_percent: 2.919891282340517
+      max_abs_percent: 10.811811637703428
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.1090757320258
-          E_lv_min: 0.07494050951081897
-          R_par: 0.022134915687674152
-          T_pwb_1s: 0.9183415245148598
-          timing_exponent: 0.5501155274397401
-          CQ_mi: 270.52125887301395
-        evaluations: 44
+          stressed_volume_ml: 1056.088850486096
+          E_lv_min: 0.0750366994553478
+          R_par: 0.022756022425170472
+          T_pwb_1s: 0.9183984809909004
+          timing_exponent: 0.5514903853205764
+          CQ_mi: 270.1835637975673
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1056.81603198498
-          E_lv_min: 0.07308176865215213
-          R_par: 0.02262194130708535
-          T_pwb_1s: 0.9137575339805308
-          timing_exponent: 0.5434915574782524
-          CQ_mi: 274.5478560407351
-        evaluations: 43
+          stressed_volume_ml: 1056.608937898711
+          E_lv_min: 0.07317347725370453
+          R_par: 0.022763482921302904
+          T_pwb_1s: 0.9137527737077848
+          timing_exponent: 0.5481440851336125
+          CQ_mi: 274.0264273503465
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1055.7099093406525
-          E_lv_min: 0.07401784668994756
-          R_par: 0.023278793882406168
-          T_pwb_1s: 0.9161759126881172
-          timing_exponent: 0.5625329744653583
-          CQ_mi: 264.0970945908202
-        evaluations: 16
+          stressed_volume_ml: 1056.609972879426
+          E_lv_min: 0.07409156360051686
+          R_par: 0.02319784512123642
+          T_pwb_1s: 0.9161763143001906
+          timing_exponent: 0.5546624381453261
+          CQ_mi: 266.88015459847026
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1054.994581149933
-          E_lv_min: 0.07379983841674749
-          R_par: 0.023686395096552765
-          T_pwb_1s: 0.9161731338009796
-          timing_exponent: 0.5461786325479768
-          CQ_mi: 264.1189435788111
-        evaluations: 57
+          stressed_volume_ml: 1055.1266098429103
+          E_lv_min: 0.07388518603954462
+          R_par: 0.023462768568433462
+          T_pwb_1s: 0.9161524968228446
+          timing_exponent: 0.5500497411884205
+          CQ_mi: 262.4603297363878
+        evaluations: 84
     twin_of: I
   J:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1050.6261644149868
-      E_lv_min: 0.07076038785618537
-      R_par: 0.026885135763607324
-      T_pwb_1s: 0.9012672023038109
-      timing_exponent: 0.4977281039109773
-      K_f_mi: 97.30112237606686
+      stressed_volume_ml: 1051.5227266716547
+      E_lv_min: 0.07029409518391018
+      R_par: 0.02663291444211115
+      T_pwb_1s: 0.9019094752923422
+      timing_exponent: 0.4701956860485793
+      K_f_mi: 95.39958403622566
     in_sample:
-      rms_percent: 1.7537665209680409
-      max_abs_percent: 4.769337853544653
+      rms_percent: 1.8094234733402133
+      max_abs_percent: 4.477979708021129
       within_5: 64
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 43.1102586669043
+      P_sas_dias: 21.83224528863321
+      CO: 163.71432221226007
     cv:
-      rms_percent: 2.0072148803146455
-      max_abs_percent: 5.280067478035821
+      rms_percent: 2.0352037085784795
+      max_abs_percent: 5.2160514094478305
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.6168262460967
-          E_lv_min: 0.07141805999004336
-          R_par: 0.02618693040742537
-          T_pwb_1s: 0.9028158921693711
-          timing_exponent: 0.4983075777421081
-          K_f_mi: 99.71165895102357
-        evaluations: 58
+          stressed_volume_ml: 1049.2515688826452
+          E_lv_min: 0.07120284606481163
+          R_par: 0.02659087333584966
+          T_pwb_1s: 0.9024559421215574
+          timing_exponent: 0.49905742062580305
+          K_f_mi: 99.30394585172333
+        evaluations: 49
       '4':
         values:
-          stressed_volume_ml: 1051.3274435740996
-          E_lv_min: 0.07118138075236499
-          R_par: 0.026354329161332124
-          T_pwb_1s: 0.9012155374658752
-          timing_exponent: 0.49660558348780215
-          K_f_mi: 95.61155851414438
-        evaluations: 50
+          stressed_volume_ml: 1052.3048601972298
+          E_lv_min: 0.07045838372595176
+          R_par: 0.026127709458746755
+          T_pwb_1s: 0.9021886342447762
+          timing_exponent: 0.46624084380930586
+          K_f_mi: 92.37322671500638
+        evaluations: 28
       '6':
         values:
-          stressed_volume_ml: 1051.240306395322
-          E_lv_min: 0.0704982782451774
-          R_par: 0.02722112919188496
-          T_pwb_1s: 0.8995412157925221
-          timing_exponent: 0.4947313052350061
-          K_f_mi: 100.17873537805322
-        evaluations: 44
+          stressed_volume_ml: 1052.2484161931193
+          E_lv_min: 0.07002681367192065
+          R_par: 0.02686088945137192
+          T_pwb_1s: 0.899969486962563
+          timing_exponent: 0.4672505695654041
+          K_f_mi: 98.65493446997245
+        evaluations: 27
       '8':
         values:
-          stressed_volume_ml: 1051.409954408314
-          E_lv_min: 0.07065236212312447
-          R_par: 0.02720075466581711
-          T_pwb_1s: 0.9013023498052705
-          timing_exponent: 0.5168108759303469
-          K_f_mi: 97.58148958579524
-        evaluations: 29
+          stressed_volume_ml: 1051.5476069250146
+          E_lv_min: 0.07061593203207298
+          R_par: 0.027080653983628206
+          T_pwb_1s: 0.9015572729409509
+          timing_exponent: 0.5119681991999687
+          K_f_mi: 97.09471359375789
+        evaluations: 70
   J-mean:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1050.6261644149868
-      E_lv_min: 0.07076038785618537
-      R_par: 0.026885135763607324
-      T_pwb_1s: 0.9012672023038109
-      timing_exponent: 0.4977281039109773
-      K_f_mi: 97.30112237606686
+      stressed_volume_ml: 1051.5227266716547
+      E_lv_min: 0.07029409518391018
+      R_par: 0.02663291444211115
+      T_pwb_1s: 0.9019094752923422
+      timing_exponent: 0.4701956860485793
+      K_f_mi: 95.39958403622566
     in_sample:
-      rms_percent: 1.7537665209680409
-      max_abs_percent: 4.769337853544653
+      rms_percent: 1.8094234733402133
+      max_abs_percent: 4.477979708021129
       within_5: 64
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 43.1102586669043
+      P_sas_dias: 21.83224528863321
+      CO: 163.71432221226007
     cv:
-      rms_percent: 2.0072148803146455
-      max_abs_percent: 5.280067478035821
+      rms_percent: 2.0352037085784795
+      max_abs_percent: 5.2160514094478305
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.6168262460967
-          E_lv_min: 0.07141805999004336
-          R_par: 0.02618693040742537
-          T_pwb_1s: 0.9028158921693711
-          timing_exponent: 0.4983075777421081
-          K_f_mi: 99.71165895102357
-        evaluations: 58
+          stressed_volume_ml: 1049.2515688826452
+          E_lv_min: 0.07120284606481163
+          R_par: 0.02659087333584966
+          T_pwb_1s: 0.9024559421215574
+          timing_exponent: 0.49905742062580305
+          K_f_mi: 99.30394585172333
+        evaluations: 49
       '4':
         values:
-          stressed_volume_ml: 1051.3274435740996
-          E_lv_min: 0.07118138075236499
-          R_par: 0.026354329161332124
-          T_pwb_1s: 0.9012155374658752
-          timing_exponent: 0.49660558348780215
-          K_f_mi: 95.61155851414438
-        evaluations: 50
+          stressed_volume_ml: 1052.3048601972298
+          E_lv_min: 0.07045838372595176
+          R_par: 0.026127709458746755
+          T_pwb_1s: 0.9021886342447762
+          timing_exponent: 0.46624084380930586
+          K_f_mi: 92.37322671500638
+        evaluations: 28
       '6':
         values:
-          stressed_volume_ml: 1051.240306395322
-          E_lv_min: 0.0704982782451774
-          R_par: 0.02722112919188496
-          T_pwb_1s: 0.8995412157925221
-          timing_exponent: 0.4947313052350061
-          K_f_mi: 100.17873537805322
-        evaluations: 44
+          stressed_volume_ml: 1052.2484161931193
+          E_lv_min: 0.07002681367192065
+          R_par: 0.02686088945137192
+          T_pwb_1s: 0.899969486962563
+          timing_exponent: 0.4672505695654041
+          K_f_mi: 98.65493446997245
+        evaluations: 27
       '8':
         values:
-          stressed_volume_ml: 1051.409954408314
-          E_lv_min: 0.07065236212312447
-          R_par: 0.02720075466581711
-          T_pwb_1s: 0.9013023498052705
-          timing_exponent: 0.5168108759303469
-          K_f_mi: 97.58148958579524
-        evaluations: 29
+          stressed_volume_ml: 1051.5476069250146
+          E_lv_min: 0.07061593203207298
+          R_par: 0.027080653983628206
+          T_pwb_1s: 0.9015572729409509
+          timing_exponent: 0.5119681991999687
+          K_f_mi: 97.09471359375789
+        evaluations: 70
     twin_of: J
   K:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1049.9906367742278
-      E_lv_min: 0.07101339297023658
-      R_par: 0.026862672075235454
-      T_pwb_1s: 0.9043953675394388
-      timing_exponent: 0.493519906604326
-      K_p_mi: 4032.5236194689332
+      stressed_volume_ml: 1051.0514947841355
+      E_lv_min: 0.07041965624492653
+      R_par: 0.026498289351943812
+      T_pwb_1s: 0.9051701050809607
+      timing_exponent: 0.4619011498227544
+      K_p_mi: 4116.467454779559
     in_sample:
-      rms_percent: 1.819735202509085
-      max_abs_percent: 4.628107772499179
+      rms_percent: 1.8797101736613053
+      max_abs_percent: 4.269377871762403
       within_5: 64
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 42.909502478630145
+      P_sas_dias: 21.762656856719765
+      CO: 163.5671997483077
     cv:
-      rms_percent: 2.248014887603983
-      max_abs_percent: 6.876870666977997
+      rms_percent: 2.3024223340801733
+      max_abs_percent: 6.9021128954336985
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1048.9996572449184
-          E_lv_min: 0.07223285454130991
-          R_par: 0.02611920271290293
-          T_pwb_1s: 0.906644722574262
-          timing_exponent: 0.49909851275125106
-          K_p_mi: 3960.8483345752975
-        evaluations: 37
+          stressed_volume_ml: 1049.0425712188098
+          E_lv_min: 0.0721845145257888
+          R_par: 0.026118713278123196
+          T_pwb_1s: 0.9067205553868274
+          timing_exponent: 0.49780796687990986
+          K_p_mi: 3972.543744001275
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1051.051300496836
-          E_lv_min: 0.07128730199362401
-          R_par: 0.02632128485644343
-          T_pwb_1s: 0.9039059218096992
-          timing_exponent: 0.4883506036884709
-          K_p_mi: 4148.333935430754
-        evaluations: 37
+          stressed_volume_ml: 1052.1511241621508
+          E_lv_min: 0.07057703609672132
+          R_par: 0.025995923117505294
+          T_pwb_1s: 0.9046739556091404
+          timing_exponent: 0.45864644898392287
+          K_p_mi: 4247.982033795059
+        evaluations: 25
       '6':
         values:
-          stressed_volume_ml: 1050.3192765387842
-          E_lv_min: 0.07085393215008574
-          R_par: 0.02683974953058135
-          T_pwb_1s: 0.90442919809199
-          timing_exponent: 0.4913693362407604
-          K_p_mi: 4040.1840720505925
-        evaluations: 30
+          stressed_volume_ml: 1051.453834946558
+          E_lv_min: 0.07011126078152542
+          R_par: 0.026575873946562897
+          T_pwb_1s: 0.9047147670443387
+          timing_exponent: 0.45769788848349874
+          K_p_mi: 4081.6485929222367
+        evaluations: 78
       '8':
         values:
-          stressed_volume_ml: 1051.241895753913
-          E_lv_min: 0.07069224043507678
-          R_par: 0.02697995407879044
-          T_pwb_1s: 0.9030847178127834
-          timing_exponent: 0.5129201885318588
-          K_p_mi: 3953.1589114631415
-        evaluations: 36
+          stressed_volume_ml: 1051.0337476212487
+          E_lv_min: 0.07058032038380417
+          R_par: 0.027396687658272093
+          T_pwb_1s: 0.9032506181572069
+          timing_exponent: 0.5090333706786526
+          K_p_mi: 3972.6483963246774
+        evaluations: 59
   K-mean:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed); durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1049.9906367742278
-      E_lv_min: 0.07101339297023658
-      R_par: 0.026862672075235454
-      T_pwb_1s: 0.9043953675394388
-      timing_exponent: 0.493519906604326
-      K_p_mi: 4032.5236194689332
+      stressed_volume_ml: 1051.0514947841355
+      E_lv_min: 0.07041965624492653
+      R_par: 0.026498289351943812
+      T_pwb_1s: 0.9051701050809607
+      timing_exponent: 0.4619011498227544
+      K_p_mi: 4116.467454779559
     in_sample:
-      rms_percent: 1.819735202509085
-      max_abs_percent: 4.628107772499179
+      rms_percent: 1.8797101736613053
+      max_abs_percent: 4.269377871762403
       within_5: 64
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 42.909502478630145
+      P_sas_dias: 21.762656856719765
+      CO: 163.5671997483077
     cv:
-      rms_percent: 2.248014887603983
-      max_abs_percent: 6.876870666977997
+      rms_percent: 2.3024223340801733
+      max_abs_percent: 6.9021128954336985
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1048.9996572449184
-          E_lv_min: 0.07223285454130991
-          R_par: 0.02611920271290293
-          T_pwb_1s: 0.906644722574262
-          timing_exponent: 0.49909851275125106
-          K_p_mi: 3960.8483345752975
-        evaluations: 37
+          stressed_volume_ml: 1049.0425712188098
+          E_lv_min: 0.0721845145257888
+          R_par: 0.026118713278123196
+          T_pwb_1s: 0.9067205553868274
+          timing_exponent: 0.49780796687990986
+          K_p_mi: 3972.543744001275
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1051.051300496836
-          E_lv_min: 0.07128730199362401
-          R_par: 0.02632128485644343
-          T_pwb_1s: 0.9039059218096992
-          timing_exponent: 0.4883506036884709
-          K_p_mi: 4148.333935430754
-        evaluations: 37
+          stressed_volume_ml: 1052.1511241621508
+          E_lv_min: 0.07057703609672132
+          R_par: 0.025995923117505294
+          T_pwb_1s: 0.9046739556091404
+          timing_exponent: 0.45864644898392287
+          K_p_mi: 4247.982033795059
+        evaluations: 25
       '6':
         values:
-          stressed_volume_ml: 1050.3192765387842
-          E_lv_min: 0.07085393215008574
-          R_par: 0.02683974953058135
-          T_pwb_1s: 0.90442919809199
-          timing_exponent: 0.4913693362407604
-          K_p_mi: 4040.1840720505925
-        evaluations: 30
+          stressed_volume_ml: 1051.453834946558
+          E_lv_min: 0.07011126078152542
+          R_par: 0.026575873946562897
+          T_pwb_1s: 0.9047147670443387
+          timing_exponent: 0.45769788848349874
+          K_p_mi: 4081.6485929222367
+        evaluations: 78
       '8':
         values:
-          stressed_volume_ml: 1051.241895753913
-          E_lv_min: 0.07069224043507678
-          R_par: 0.02697995407879044
-          T_pwb_1s: 0.9030847178127834
-          timing_exponent: 0.5129201885318588
-          K_p_mi: 3953.1589114631415
-        evaluations: 36
+          stressed_volume_ml: 1051.0337476212487
+          E_lv_min: 0.07058032038380417
+          R_par: 0.027396687658272093
+          T_pwb_1s: 0.9032506181572069
+          timing_exponent: 0.5090333706786526
+          K_p_mi: 3972.6483963246774
+        evaluations: 59
     twin_of: K
   L:
     description: C + the ventricular relaxation duration T_vrp_1s fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1050.4743653403236
-      E_lv_min: 0.07205848276772298
-      R_par: 0.02484941525208906
-      T_pwb_1s: 0.913695215292324
-      timing_exponent: 0.6243968519095039
-      T_vrp_1s: 0.23118265788664755
+      stressed_volume_ml: 1051.655465093734
+      E_lv_min: 0.07166899734094102
+      R_par: 0.025076582206061033
+      T_pwb_1s: 0.9135658519072383
+      timing_exponent: 0.5994427416859204
+      T_vrp_1s: 0.2265190878625129
     in_sample:
-      rms_percent: 2.540786908667408
-      max_abs_percent: 8.661716267912434
-      within_5: 62
+      rms_percent: 2.570901813904574
+      max_abs_percent: 8.5845768631172
+      within_5: 61
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 44.09545153841019
+      P_sas_dias: 20.575108698610013
+      CO: 163.35200931570574
     cv:
-      rms_percent: 3.0934833792175875
-      max_abs_percent: 9.966575077936612
+      rms_percent: 3.117645619789657
+      max_abs_percent: 9.995763289178772
       within_5: 59
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.765352472164
-          E_lv_min: 0.07252159584028706
-          R_par: 0.02464751468743473
-          T_pwb_1s: 0.9141633542017948
-          timing_exponent: 0.6717952160293368
-          T_vrp_1s: 0.24988291470579074
-        evaluations: 102
+          stressed_volume_ml: 1047.7405575863313
+          E_lv_min: 0.0724054022017818
+          R_par: 0.024737961977816726
+          T_pwb_1s: 0.9140071198020547
+          timing_exponent: 0.6731404046020242
+          T_vrp_1s: 0.24998790827140993
+        evaluations: 49
       '4':
         values:
-          stressed_volume_ml: 1051.4956385630985
-          E_lv_min: 0.0719852081301503
-          R_par: 0.024701858834970666
-          T_pwb_1s: 0.9115438745168918
-          timing_exponent: 0.617955912214043
-          T_vrp_1s: 0.2279284501198017
-        evaluations: 72
+          stressed_volume_ml: 1052.7873817397704
+          E_lv_min: 0.07128195121566068
+          R_par: 0.024946457126318388
+          T_pwb_1s: 0.9112850614403943
+          timing_exponent: 0.5772289024419245
+          T_vrp_1s: 0.21693771707133322
+        evaluations: 37
       '6':
         values:
-          stressed_volume_ml: 1052.0630098619952
-          E_lv_min: 0.07244100504142768
-          R_par: 0.025209627576526117
-          T_pwb_1s: 0.9140773671808051
-          timing_exponent: 0.5897635967445016
-          T_vrp_1s: 0.2164471989958588
-        evaluations: 35
+          stressed_volume_ml: 1053.0620856954151
+          E_lv_min: 0.07204119481518118
+          R_par: 0.025448689991478927
+          T_pwb_1s: 0.9139298692435955
+          timing_exponent: 0.5592974252321625
+          T_vrp_1s: 0.20753933398461336
+        evaluations: 60
       '8':
         values:
-          stressed_volume_ml: 1050.9333407464915
-          E_lv_min: 0.07255551591235165
-          R_par: 0.02610634832731282
-          T_pwb_1s: 0.915237440361474
-          timing_exponent: 0.6165834132991277
-          T_vrp_1s: 0.2154577764347413
-        evaluations: 50
+          stressed_volume_ml: 1051.1182374360544
+          E_lv_min: 0.07250527646743037
+          R_par: 0.025538511729440643
+          T_pwb_1s: 0.9150406113946683
+          timing_exponent: 0.6232996847594556
+          T_vrp_1s: 0.22038807428401963
+        evaluations: 51
   L-mean:
     description: C + the ventricular relaxation duration T_vrp_1s fitted; durations
       from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1050.4743653403236
-      E_lv_min: 0.07205848276772298
-      R_par: 0.02484941525208906
-      T_pwb_1s: 0.913695215292324
-      timing_exponent: 0.6243968519095039
-      T_vrp_1s: 0.23118265788664755
+      stressed_volume_ml: 1051.655465093734
+      E_lv_min: 0.07166899734094102
+      R_par: 0.025076582206061033
+      T_pwb_1s: 0.9135658519072383
+      timing_exponent: 0.5994427416859204
+      T_vrp_1s: 0.2265190878625129
     in_sample:
-      rms_percent: 2.540786908667408
-      max_abs_percent: 8.661716267912434
-      within_5: 62
+      rms_percent: 2.570901813904574
+      max_abs_percent: 8.5845768631172
+      within_5: 61
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 44.09545153841019
+      P_sas_dias: 20.575108698610013
+      CO: 163.35200931570574
     cv:
-      rms_percent: 3.0934833792175875
-      max_abs_percent: 9.966575077936612
+      rms_percent: 3.117645619789657
+      max_abs_percent: 9.995763289178772
       within_5: 59
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.765352472164
-          E_lv_min: 0.07252159584028706
-          R_par: 0.02464751468743473
-          T_pwb_1s: 0.9141633542017948
-          timing_exponent: 0.6717952160293368
-          T_vrp_1s: 0.24988291470579074
-        evaluations: 102
+          stressed_volume_ml: 1047.7405575863313
+          E_lv_min: 0.0724054022017818
+          R_par: 0.024737961977816726
+          T_pwb_1s: 0.9140071198020547
+          timing_exponent: 0.6731404046020242
+          T_vrp_1s: 0.24998790827140993
+        evaluations: 49
       '4':
         values:
-          stressed_volume_ml: 1051.4956385630985
-          E_lv_min: 0.0719852081301503
-          R_par: 0.024701858834970666
-          T_pwb_1s: 0.9115438745168918
-          timing_exponent: 0.617955912214043
-          T_vrp_1s: 0.2279284501198017
-        evaluations: 72
+          stressed_volume_ml: 1052.7873817397704
+          E_lv_min: 0.07128195121566068
+          R_par: 0.024946457126318388
+          T_pwb_1s: 0.9112850614403943
+          timing_exponent: 0.5772289024419245
+          T_vrp_1s: 0.21693771707133322
+        evaluations: 37
       '6':
         values:
-          stressed_volume_ml: 1052.0630098619952
-          E_lv_min: 0.07244100504142768
-          R_par: 0.025209627576526117
-          T_pwb_1s: 0.9140773671808051
-          timing_exponent: 0.5897635967445016
-          T_vrp_1s: 0.2164471989958588
-        evaluations: 35
+          stressed_volume_ml: 1053.0620856954151
+          E_lv_min: 0.07204119481518118
+          R_par: 0.025448689991478927
+          T_pwb_1s: 0.9139298692435955
+          timing_exponent: 0.5592974252321625
+          T_vrp_1s: 0.20753933398461336
+        evaluations: 60
       '8':
         values:
-          stressed_volume_ml: 1050.9333407464915
-          E_lv_min: 0.07255551591235165
-          R_par: 0.02610634832731282
-          T_pwb_1s: 0.915237440361474
-          timing_exponent: 0.6165834132991277
-          T_vrp_1s: 0.2154577764347413
-        evaluations: 50
+          stressed_volume_ml: 1051.1182374360544
+          E_lv_min: 0.07250527646743037
+          R_par: 0.025538511729440643
+          T_pwb_1s: 0.9150406113946683
+          timing_exponent: 0.6232996847594556
+          T_vrp_1s: 0.22038807428401963
+        evaluations: 51
     twin_of: L
   M:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C)
     n_free: 6
     values:
-      stressed_volume_ml: 1057.7887721179713
-      E_lv_min: 0.07340582185702822
-      R_par: 0.025181862846831563
-      T_pwb_1s: 0.8632908064442574
-      timing_exponent: 0.5085512904403685
-      T_pww_1s: 0.14994454896671824
+      stressed_volume_ml: 1058.686471314176
+      E_lv_min: 0.07275419422051353
+      R_par: 0.025207888727404766
+      T_pwb_1s: 0.8642187646941245
+      timing_exponent: 0.47646969520395815
+      T_pww_1s: 0.1482248228547016
     in_sample:
-      rms_percent: 2.092220915477023
-      max_abs_percent: 5.477839326231537
+      rms_percent: 2.1771047285871377
+      max_abs_percent: 5.986682615241157
       within_5: 62
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 44.423133878865315
+      P_sas_dias: 22.931188607827657
+      CO: 165.92717604959125
     cv:
-      rms_percent: 2.4120134045189605
-      max_abs_percent: 7.871423323765548
+      rms_percent: 2.5407160912717006
+      max_abs_percent: 8.621683324113771
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.9374354842519
-          E_lv_min: 0.07373999793215705
-          R_par: 0.0251965049234426
-          T_pwb_1s: 0.8641577317044161
-          timing_exponent: 0.5090208591170259
-          T_pww_1s: 0.1499913886671487
-        evaluations: 48
+          stressed_volume_ml: 1056.0128278411294
+          E_lv_min: 0.07382005804846029
+          R_par: 0.02507052803934993
+          T_pwb_1s: 0.8642055065346265
+          timing_exponent: 0.5099785051659775
+          T_pww_1s: 0.1499992748744235
+        evaluations: 57
       '4':
         values:
-          stressed_volume_ml: 1057.90132731329
-          E_lv_min: 0.0735185674356041
-          R_par: 0.025042207381064826
-          T_pwb_1s: 0.865951797473265
-          timing_exponent: 0.5065063820127993
-          T_pww_1s: 0.14449295153079922
-        evaluations: 43
+          stressed_volume_ml: 1058.7712199950495
+          E_lv_min: 0.07292406692492583
+          R_par: 0.025173421773058
+          T_pwb_1s: 0.8676442989143492
+          timing_exponent: 0.48011060073848116
+          T_pww_1s: 0.1417418992525658
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1058.90330402704
-          E_lv_min: 0.07351510477922786
-          R_par: 0.025060522824828464
-          T_pwb_1s: 0.8631761165955911
-          timing_exponent: 0.4987803140893189
-          T_pww_1s: 0.1499994466286116
-        evaluations: 44
+          stressed_volume_ml: 1060.4649192459779
+          E_lv_min: 0.07300135966706968
+          R_par: 0.024994567571486565
+          T_pwb_1s: 0.862578912227641
+          timing_exponent: 0.46290883016038803
+          T_pww_1s: 0.14999832742216274
+        evaluations: 51
       '8':
         values:
-          stressed_volume_ml: 1058.6942281851964
-          E_lv_min: 0.0729046868803986
-          R_par: 0.02536123779217213
-          T_pwb_1s: 0.8637891131556681
-          timing_exponent: 0.5229330773397223
-          T_pww_1s: 0.14999985770675384
-        evaluations: 37
+          stressed_volume_ml: 1058.5521566074938
+          E_lv_min: 0.07282352334915738
+          R_par: 0.02530010954174835
+          T_pwb_1s: 0.863695042747339
+          timing_exponent: 0.5237531962973789
+          T_pww_1s: 0.1499981901948584
+        evaluations: 51
   M-mean:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1057.7887721179713
-      E_lv_min: 0.07340582185702822
-      R_par: 0.025181862846831563
-      T_pwb_1s: 0.8632908064442574
-      timing_exponent: 0.5085512904403685
-      T_pww_1s: 0.14994454896671824
+      stressed_volume_ml: 1058.686471314176
+      E_lv_min: 0.07275419422051353
+      R_par: 0.025207888727404766
+      T_pwb_1s: 0.8642187646941245
+      timing_exponent: 0.47646969520395815
+      T_pww_1s: 0.1482248228547016
     in_sample:
-      rms_percent: 2.092220915477023
-      max_abs_percent: 5.477839326231537
+      rms_percent: 2.1771047285871377
+      max_abs_percent: 5.986682615241157
       within_5: 62
       within_10: 64
       entries: 64
+    in_sample_trends:
+      P_sas_syst: 44.423133878865315
+      P_sas_dias: 22.931188607827657
+      CO: 165.92717604959125
     cv:
-      rms_percent: 2.4120134045189605
-      max_abs_percent: 7.871423323765548
+      rms_percent: 2.5407160912717006
+      max_abs_percent: 8.621683324113771
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.9374354842519
-          E_lv_min: 0.07373999793215705
-          R_par: 0.0251965049234426
-          T_pwb_1s: 0.8641577317044161
-          timing_exponent: 0.5090208591170259
-          T_pww_1s: 0.1499913886671487
-        evaluations: 48
+          stressed_volume_ml: 1056.0128278411294
+          E_lv_min: 0.07382005804846029
+          R_par: 0.02507052803934993
+          T_pwb_1s: 0.8642055065346265
+          timing_exponent: 0.5099785051659775
+          T_pww_1s: 0.1499992748744235
+        evaluations: 57
       '4':
         values:
-          stressed_volume_ml: 1057.90132731329
-          E_lv_min: 0.0735185674356041
-          R_par: 0.025042207381064826
-          T_pwb_1s: 0.865951797473265
-          timing_exponent: 0.5065063820127993
-          T_pww_1s: 0.14449295153079922
-        evaluations: 43
+          stressed_volume_ml: 1058.7712199950495
+          E_lv_min: 0.07292406692492583
+          R_par: 0.025173421773058
+          T_pwb_1s: 0.8676442989143492
+          timing_exponent: 0.48011060073848116
+          T_pww_1s: 0.1417418992525658
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1058.90330402704
-          E_lv_min: 0.07351510477922786
-          R_par: 0.025060522824828464
-          T_pwb_1s: 0.8631761165955911
-          timing_exponent: 0.4987803140893189
-          T_pww_1s: 0.1499994466286116
-        evaluations: 44
+          stressed_volume_ml: 1060.4649192459779
+          E_lv_min: 0.07300135966706968
+          R_par: 0.024994567571486565
+          T_pwb_1s: 0.862578912227641
+          timing_exponent: 0.46290883016038803
+          T_pww_1s: 0.14999832742216274
+        evaluations: 51
       '8':
         values:
-          stressed_volume_ml: 1058.6942281851964
-          E_lv_min: 0.0729046868803986
-          R_par: 0.02536123779217213
-          T_pwb_1s: 0.8637891131556681
-          timing_exponent: 0.5229330773397223
-          T_pww_1s: 0.14999985770675384
-        evaluations: 37
+          stressed_volume_ml: 1058.5521566074938
+          E_lv_min: 0.07282352334915738
+          R_par: 0.02530010954174835
+          T_pwb_1s: 0.863695042747339
+          timing_exponent: 0.5237531962973789
+          T_pww_1s: 0.1499981901948584
+        evaluations: 51
     twin_of: M

@@ -21,12 +21,12 @@ def test_validate_json_structure_and_resting_column(tmp_path, capsys):
         for key, v in summary.items():
             assert set(v) == {'mean', 'sd'} and v['sd'] >= 0.0
     # the shipped fit on all of Table 2 meets the goal: >= 60/64 entries within 5 %, none beyond
-    # 10 % (docs/model.md: 64/64, largest 4.8 %); the paper's rest -> 8 METs trend within 5
-    # points for the pressures, CO 6.2 points above it (docs/model.md), so within 7 here
+    # 10 % (docs/model.md: 64/64, largest 4.5 %), and the paper's rest -> 8 METs trends within
+    # 5 points (+0.1 / +2.8 / +3.7 points)
     errors = [e for col in data['percent_errors'].values() for e in col.values()]
     assert sum(abs(e) <= 5.0 for e in errors) >= 60 and max(abs(e) for e in errors) <= 10.0
     trend = data['trend_rest_to_8_met_percent']
-    assert all(abs(t['ours'] - t['paper']) < 7.0 for t in trend.values()), trend
+    assert all(abs(t['ours'] - t['paper']) <= 5.0 and t['ok'] for t in trend.values()), trend
     # constant RR: beat quantities do not vary; the signal SD of P_sas is the pulsatility
     assert data['sr']['1']['SV']['sd'] < 0.01 * data['sr']['1']['SV']['mean']
     assert data['sr']['1']['P_sas']['sd'] > 5.0
