@@ -4,8 +4,9 @@
 Prints
   (a) the real-time factor of one patient at 70 bpm (sinus rhythm, constant RR) over BEATS beats
       with the default integrator (numba-compiled Rosenbrock RODAS3, adaptive steps, leaflet stops
-      located, numba's reference counts plain: model/refcounts.py) and, measured in turn in the
-      same run in a child process with numba's atomic reference counts, the default integrator
+      located, numba's reference counts plain: model/refcounts.py; all as shipped) and, measured in
+      turn in the same run in a child process with numba's atomic reference counts
+      (AF_HEMO_ATOMIC_REFCOUNTS=1), the default integrator
       and the one before issue 15 (RODAS4, stops only clamped after the step), with steps per
       beat and CPU time per step,
   (b) the same work done by scipy.integrate.solve_ivp (LSODA, rtol 1e-6) on the same right-hand
@@ -19,8 +20,6 @@ one core delivers; robust when the machine is shared; the load average is printe
 Usage: benchmarks/bench_model.py [--beats N] [--scipy-beats M] [--repeats R]
 """
 from __future__ import annotations
-import os as _os
-_os.environ.setdefault('AF_HEMO_PLAIN_REFCOUNTS', '1')   # what the 'plain refcounts' rows measure (model/refcounts.py)
 
 import argparse
 import json
@@ -42,7 +41,7 @@ from af_hemo_ros.model.heart import atrial_timing, ventricular_timing
 
 RR_70 = 60.0 / 70.0
 DEFAULT = 'default integrator (rodas3, stops located, rtol 1e-3, plain refcounts)'
-DEFAULT_ATOMIC = 'default integrator, atomic refcounts'
+DEFAULT_ATOMIC = 'default integrator, atomic refcounts (AF_HEMO_ATOMIC_REFCOUNTS=1)'
 BEFORE = 'before issue 15 (rodas4, stops clamped, rtol 1e-3, atomic refcounts)'
 PATHS = {DEFAULT: {}, DEFAULT_ATOMIC: {}, BEFORE: integrator_before_issue_15(1e-3)}
 ATOMIC_PATHS = (DEFAULT_ATOMIC, BEFORE)       # timed in a child process (AF_HEMO_ATOMIC_REFCOUNTS=1)
@@ -222,6 +221,9 @@ def main() -> int:
     # and, in a child process with numba's atomic reference counts, the default integrator and the
     # one before issue 15 (as it ran then), one repeat each in turn
     Simulator(p).run_beats([RR_70] * 2)          # load the compiled kernel from cache
+    from af_hemo_ros.model.refcounts import plain_refcounts
+    if not plain_refcounts():
+        ap.error('the default rows need plain reference counts: unset AF_HEMO_ATOMIC_REFCOUNTS')
     cpu = {name: [] for name in PATHS}
     steps = {}
     for _ in range(args.repeats):

@@ -14,8 +14,6 @@ i.e. about 700-800 beats/s per core). The machine may be shared: compare ratios 
 invocation.
 """
 from __future__ import annotations
-import os as _os
-_os.environ.setdefault('AF_HEMO_PLAIN_REFCOUNTS', '1')   # what the 'plain refcounts' rows measure (model/refcounts.py)
 
 import argparse
 import dataclasses
@@ -59,11 +57,12 @@ def _child_before(beats: int, warmup: int, index: int) -> int:
 
 
 def compare_before(args) -> int:
+    from af_hemo_ros.model.refcounts import plain_refcounts
     specs = protocol_specs(args.beats, args.warmup, seed=1, rtol=args.rtol)
     run_one(protocol_specs(10, 10, seed=1)[0])          # load the compiled kernel
     total = sum(s.beats + s.warmup for s in specs)
     rtol_now = args.rtol if args.rtol is not None else STUDY_RTOL
-    now = f'now (default integrator, rtol {rtol_now:g}, plain refcounts)'
+    now = f'now (default integrator, rtol {rtol_now:g}, plain refcounts{"" if plain_refcounts() else " NOT active"})'
     before = f'before issue 15 (rodas4, stops clamped, rtol {BEFORE_ISSUE_15[0]:g}, atomic refcounts)'
     cpu = {now: 0.0, before: 0.0}
     env = dict(os.environ, AF_HEMO_ATOMIC_REFCOUNTS='1')

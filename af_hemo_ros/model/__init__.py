@@ -1,13 +1,10 @@
 """ROS-free Korakianitis & Shi heart/circulation model (see docs/model.md)."""
-import os
 
 from .jit_cache import ensure_fresh_cache
-from .refcounts import use_plain_refcounts
+from .refcounts import plain_requested, use_plain_refcounts
 
 ensure_fresh_cache()      # before any compiled kernel is loaded from numba's on-disk cache
-# Plain counts only on request: numba's non-atomic mode leaks (~20 KB per beat, measured with
-# Simulator.run_beats; the node's RSS grew 18.6 MiB/min at 1x), so it is for benchmarks only.
-if os.environ.get('AF_HEMO_PLAIN_REFCOUNTS') == '1' and os.environ.get('AF_HEMO_ATOMIC_REFCOUNTS') != '1':
+if plain_requested():
     use_plain_refcounts()     # before the first kernel runs (model/refcounts.py)
 
 from .circulation import N_STATE, SIGNAL_NAMES, SIGNAL_UNITS, STATE_NAMES, initial_state, total_volume  # noqa: E402
