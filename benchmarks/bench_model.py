@@ -4,14 +4,15 @@
 Prints
   (a) the real-time factor of one patient at 70 bpm (sinus rhythm, constant RR) over BEATS beats
       with the default integrator (numba-compiled Rosenbrock RODAS3, adaptive steps, leaflet stops
-      located, numba's reference counts plain: model/refcounts.py; all as shipped) and, measured in
-      turn in the same run in a child process with numba's atomic reference counts
+      located, predictive step control, numba's reference counts plain: model/refcounts.py; all
+      as shipped) and issue 15's first integrator (no predictive step control, its tolerances)
+      and, measured in turn in the same run in a child process with numba's atomic reference counts
       (AF_HEMO_ATOMIC_REFCOUNTS=1), the default integrator
       and the one before issue 15 (RODAS4, stops only clamped after the step), with steps per
       beat and CPU time per step,
   (b) the same work done by scipy.integrate.solve_ivp (LSODA, rtol 1e-6) on the same right-hand
       side written in plain Python (fewer beats, scaled per simulated second), and the ratio,
-  (c) the largest relative deviation of any per-beat metric of both paths from a much
+  (c) the largest relative deviation of any per-beat metric of each path from a much
       smaller-step reference (fixed-step RK4, dt = 1e-5 s) over 10 beats (goal <= 2.5e-3),
 and ends with one line (default integrator): realtime_factor=<x> speedup_vs_scipy=<y> max_rel_error=<z>
 
@@ -36,14 +37,16 @@ from scipy.integrate import solve_ivp
 from af_hemo_ros.model import METRIC_NAMES, Simulator, default_parameters
 from af_hemo_ros.model.circulation import N_SIGNAL, N_STATE, pack_parameters, rhs
 from af_hemo_ros.model.metrics import ROW_COLUMN
-from af_hemo_ros.model.simulator import integrator_before_issue_15
+from af_hemo_ros.model.simulator import integrator_before_issue_15, integrator_issue_15_first
 from af_hemo_ros.model.heart import atrial_timing, ventricular_timing
 
 RR_70 = 60.0 / 70.0
 DEFAULT = 'default integrator (rodas3, stops located, rtol 1e-3, plain refcounts)'
 DEFAULT_ATOMIC = 'default integrator, atomic refcounts (AF_HEMO_ATOMIC_REFCOUNTS=1)'
+FIRST = 'issue 15 first (rodas3, no predictive step control, its tolerances, rtol 1e-3, plain refcounts)'
 BEFORE = 'before issue 15 (rodas4, stops clamped, rtol 1e-3, atomic refcounts)'
-PATHS = {DEFAULT: {}, DEFAULT_ATOMIC: {}, BEFORE: integrator_before_issue_15(1e-3)}
+PATHS = {DEFAULT: {}, DEFAULT_ATOMIC: {}, FIRST: integrator_issue_15_first(1e-3),
+         BEFORE: integrator_before_issue_15(1e-3)}
 ATOMIC_PATHS = (DEFAULT_ATOMIC, BEFORE)       # timed in a child process (AF_HEMO_ATOMIC_REFCOUNTS=1)
 
 
@@ -227,7 +230,7 @@ def main() -> int:
     cpu = {name: [] for name in PATHS}
     steps = {}
     for _ in range(args.repeats):
-        for name, (t_cpu, n_acc, n_rej) in (list(time_paths(p, y_ss, args.beats, [DEFAULT]).items())
+        for name, (t_cpu, n_acc, n_rej) in (list(time_paths(p, y_ss, args.beats, [DEFAULT, FIRST]).items())
                                             + list(child_timing(args.beats).items())):
             cpu[name].append(t_cpu)
             steps[name] = (n_acc, n_rej)
@@ -241,7 +244,8 @@ def main() -> int:
               'us per step')
     t_fast = statistics.median(cpu[DEFAULT])
     rt_factor = sim_seconds / t_fast
-    print(f'    CPU per beat, before issue 15 / default: {statistics.median(cpu[BEFORE]) / t_fast:.2f} '
+    print(f'    CPU per beat, issue 15 first / default: {statistics.median(cpu[FIRST]) / t_fast:.2f}; '
+          f'before issue 15 / default: {statistics.median(cpu[BEFORE]) / t_fast:.2f} '
           f'(load average {os.getloadavg()[0]:.1f}; measured in turn in this run)')
 
     # (b) scipy LSODA on the plain-Python RHS

@@ -6,10 +6,11 @@
 Prints, per repetition, the wall time, the simulated beats per second and the slowest run,
 then the median. With --jobs 1 the runs happen in this process, and the beats per CPU-second
 printed are the per-core throughput (robust when the machine is shared; wall time is not).
---compare-before runs the 12 runs twice in turn, run by run: in this process with today's
-integrator at the study's rtol, and in a child process with the integrator before issue 15
+--compare-before runs the 12 runs three times in turn, run by run: in this process with today's
+integrator at the study's rtol and with issue 15's first integrator at the rtol the study then
+used (3e-4), and in a child process with the integrator before issue 15
 (RODAS4, leaflet stops only clamped, rtol 3e-4, numba's atomic reference counts: as the study ran
-then), and prints beats per CPU-second of both (steady-state searches included), their ratio, and the ratio to the issue's quoted baseline (12 x 5,050 beats in 37-43 s on 2 cores,
+then), and prints beats per CPU-second of each (steady-state searches included), their ratios, and the ratio to the issue's quoted baseline (12 x 5,050 beats in 37-43 s on 2 cores,
 i.e. about 700-800 beats/s per core). The machine may be shared: compare ratios within one
 invocation.
 """
@@ -27,11 +28,12 @@ import time
 
 from af_hemo_ros.analysis.protocol import assemble, protocol_specs, write_outputs
 from af_hemo_ros.analysis.runner import DEFAULT_WARMUP_BEATS, STUDY_RTOL, default_jobs, run_many, run_one
-from af_hemo_ros.model.simulator import integrator_before_issue_15
+from af_hemo_ros.model.simulator import integrator_before_issue_15, integrator_issue_15_first
 
 # issue 15's figure for the study before its work, per core: 12 x 5,050 beats in 37-43 s on 2 cores
 ISSUE_BASELINE_BEATS_PER_CORE_S = (12 * 5050 / 43.0 / 2, 12 * 5050 / 37.0 / 2)
 BEFORE_ISSUE_15 = (3e-4, integrator_before_issue_15(3e-4))
+ISSUE_15_FIRST = (3e-4, integrator_issue_15_first(3e-4))     # as the study ran until the step-control change
 
 
 def _baseline_text(per_core: float) -> str:
@@ -63,11 +65,13 @@ def compare_before(args) -> int:
     total = sum(s.beats + s.warmup for s in specs)
     rtol_now = args.rtol if args.rtol is not None else STUDY_RTOL
     now = f'now (default integrator, rtol {rtol_now:g}, plain refcounts{"" if plain_refcounts() else " NOT active"})'
+    first = f'issue 15 first (rodas3, no predictive step control, rtol {ISSUE_15_FIRST[0]:g}, plain refcounts)'
     before = f'before issue 15 (rodas4, stops clamped, rtol {BEFORE_ISSUE_15[0]:g}, atomic refcounts)'
-    cpu = {now: 0.0, before: 0.0}
+    cpu = {now: 0.0, first: 0.0, before: 0.0}
     env = dict(os.environ, AF_HEMO_ATOMIC_REFCOUNTS='1')
     for i, spec in enumerate(specs):       # in turn, run by run; the old path in a child process
         cpu[now] += _timed_run(spec, rtol_now, {})
+        cpu[first] += _timed_run(spec, *ISSUE_15_FIRST)
         out = subprocess.run([sys.executable, __file__, '--child-before', str(args.beats), str(args.warmup),
                               str(i)], env=env, check=True, capture_output=True, text=True).stdout
         cpu[before] += float(out.splitlines()[-1])
@@ -77,8 +81,9 @@ def compare_before(args) -> int:
     for name in cpu:
         print(f'{name}: {cpu[name]:.1f} s CPU for 12 runs x ({args.warmup} + {args.beats}) beats -> '
               f'{per_core[name]:.0f} beats/s per core; {_baseline_text(per_core[name])}')
-    print(f'per-core throughput now / before issue 15, measured in turn in this run: '
-          f'{per_core[now] / per_core[before]:.2f}x (load average {os.getloadavg()[0]:.1f})')
+    print(f'per-core throughput, measured in turn in this run: now / issue 15 first '
+          f'{per_core[now] / per_core[first]:.2f}x, now / before issue 15 {per_core[now] / per_core[before]:.2f}x '
+          f'(load average {os.getloadavg()[0]:.1f})')
     return 0
 
 

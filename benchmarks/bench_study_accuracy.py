@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_study_accuracy.py [--beats 1000] [--warmup 50]
 
 Runs the paper protocol (analysis/protocol.py: SR, SHR, HHR at 1, 4, 6, 8 METs, seed 1) in this
-process with each integrator setting below, interleaved run by run, and compares every run mean
+process with each integrator setting below (before issue 15; issue 15's first integrator, which the
+study ran at rtol 3e-4; today's default with predictive step control), interleaved run by run, and compares every run mean
 and every VCI with a tight reference (the default method at rtol 1e-5). Prints, per setting, the
 largest change of a run mean [%], the largest change of a VCI relative to max(1, VCI) (a VCI of
 two tiny changes from rest is ill-conditioned, e.g. V_laed at 4 METs), and the CPU time and
@@ -21,15 +22,17 @@ import time
 
 from af_hemo_ros.analysis.protocol import assemble, protocol_specs
 from af_hemo_ros.analysis.runner import run_one
-from af_hemo_ros.model.simulator import integrator_before_issue_15
+from af_hemo_ros.model.simulator import integrator_before_issue_15, integrator_issue_15_first
 from af_hemo_ros.analysis.variables import EXERCISE_GRADES, RESULT_KEYS
 
 SETTINGS = {   # name: (rtol, Simulator keywords)
     'before issue 15: rodas4, rtol 3e-4': (3e-4, integrator_before_issue_15(3e-4)),
     'before issue 15: rodas4, rtol 1e-3': (1e-3, integrator_before_issue_15(1e-3)),
+    'issue 15 first: rodas3, rtol 3e-4': (3e-4, integrator_issue_15_first(3e-4)),
+    'issue 15 first: rodas3, rtol 1e-3': (1e-3, integrator_issue_15_first(1e-3)),
     'now: default method, rtol 1e-3': (1e-3, {}),
+    'now: default method, rtol 7e-4': (7e-4, {}),
     'now: default method, rtol 5e-4': (5e-4, {}),
-    'now: default method, rtol 3e-4': (3e-4, {}),
 }
 REFERENCE = (1e-5, {})
 

@@ -1,7 +1,7 @@
 """Record the paper's exercise protocol live from the node and check its VCIs against `af-hemo study`.
 
     .venv/bin/python examples/record_protocol.py [--beats 1000] [--warmup 50] [--seed 1]
-                                                 [--rtol 3e-4] [--rtf 100] [--jobs J] [--out ./protocol_run]
+                                                 [--rtol 1e-3] [--rtf 100] [--jobs J] [--out ./protocol_run]
 
 What it does
 1. Starts the virtual_patient node in this process (AF, ``--rtf`` times faster than real time,

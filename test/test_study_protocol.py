@@ -80,7 +80,8 @@ def test_results_json_schema(study_dir):
     assert runs['SHR 1 MET']['rhythm'] == 'af' and runs['SR 1 MET']['rhythm'] == 'sinus'
     assert all(r['beats'] == 60 and r['seed'] == 3 for r in runs.values())
     assert doc['meta']['beats_per_run'] == 60 and doc['meta']['wall_s'] > 0
-    assert doc['meta']['rtol'] == 3e-4 and doc['meta']['replicates'] == 1
+    from af_hemo_ros.analysis.runner import STUDY_RTOL
+    assert doc['meta']['rtol'] == STUDY_RTOL and doc['meta']['replicates'] == 1
     assert set(doc['convergence_drift_pct']) == set(runs)
 
 

@@ -34,10 +34,12 @@ from af_hemo_ros.analysis.statistics import half_split_drift, slice_beats
 
 DEFAULT_WARMUP_BEATS = 50
 PROGRESS_CHUNK_BEATS = 250
-STUDY_RTOL = 3e-4
-"""Integrator tolerance of the study commands. The model's default (1e-3) is tuned for real
-time; at 3e-4 the run means move by < 0.1 % and the VCIs by < 0.04 against rtol 3e-5 (measured
-on the SHR/HHR 1/4/8-MET runs, docs/study.md), for ~1.2-1.5x the time of 1e-3."""
+STUDY_RTOL = simulator.DEFAULT_RTOL
+"""Integrator tolerance of the study commands: the model's default (1e-3). With predictive step
+control and the block tolerances of simulator.DEFAULT_ATOL the study's run means at 1e-3 are
+as close to a rtol-1e-5 reference as they were at 3e-4 before (0.156 % vs 0.170 %, its VCIs
+closer; benchmarks/bench_study_accuracy.py, docs/study.md "Accuracy and speed"), for 1.5x the
+beats per CPU-second."""
 STEADY_STATE_TOL = 1e-5       # relative change of the model's 5-beat window means (its floor)
 STEADY_STATE_MAX_BEATS = 400
 RHYTHMS = ('sinus', 'af')

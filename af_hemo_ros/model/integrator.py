@@ -4,8 +4,10 @@
 once (heart.activation_durations) and calls :func:`integrate_beat`, whose loop is made of named steps:
 
 1. step control: one trial step of the chosen method (steppers.py), its error norm
-   (:func:`error_norm`) and the next step size (:func:`next_step_size`; not larger than the
-   step just accepted if that followed a rejection); rejected steps retry. A step in which a
+   (:func:`error_norm`) and the next step size (:func:`next_step_size`, and by default not
+   larger than Gustafsson's predictive step, :func:`predictive_step_size`, which keeps steps
+   from growing into a rejection; not larger than the step just accepted if that followed a
+   rejection); rejected steps retry. A step in which a
    leaflet reaches its stop (:func:`stop_fraction`) is redone up to the stop, so the kink of
    θ(t) there lies on a step boundary instead of inside a step;
 2. valve events of the accepted step (beat_accumulator.valve_events: mitral closure, aortic
@@ -44,10 +46,11 @@ METHOD_RODAS = 2        # KPP-form Rosenbrock with a coefficient set from rosenb
 # (volumes ml, pressures mmHg, inductor flows ml/s, angles rad, angular velocities rad/s),
 # largest step, first trial step of every beat, error norm (0 max, 1 RMS), order of the error
 # estimate (the step-size exponent), locate leaflet stops (1) or only clamp after the step (0),
-# no growth of the step right after a rejected one (1, as Hairer & Wanner's RODAS) or growth (0)
+# no growth of the step right after a rejected one (1, as Hairer & Wanner's RODAS) or growth (0),
+# Gustafsson's predictive step-size control (1, as Hairer & Wanner's RODAS) or the standard one (0)
 (O_METHOD, O_H_FIXED, O_RTOL, O_ATOL_V, O_ATOL_P, O_ATOL_Q, O_ATOL_TH, O_ATOL_OM, O_H_MAX, O_H_INIT,
- O_NORM, O_ELO, O_LOCATE_STOPS, O_HOLD_AFTER_REJECT) = range(14)
-N_OPTS = 14
+ O_NORM, O_ELO, O_LOCATE_STOPS, O_HOLD_AFTER_REJECT, O_PREDICTIVE) = range(15)
+N_OPTS = 15
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -114,6 +117,16 @@ def next_step_size(h, h_try, en, elo, last):
     if not last:
         return h_try * fac
     return max(h, h_try * min(fac, 1.0))
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def predictive_step_size(h_try, en, h_acc, en_acc, elo):
+    """Gustafsson's predictive step after the accepted step h_try (error norm en), the previous
+    accepted one being h_acc with norm en_acc (>= 1e-2), as in Hairer & Wanner's RODAS code; the
+    caller takes the smaller of it and next_step_size's (it sees the error growing and shrinks
+    the step before a rejection would)."""
+    fac = 0.8 * (h_try / h_acc) * (en_acc / max(en * en, 1e-300)) ** (1.0 / elo)
+    return h_try * min(4.0, max(0.2, fac))
 
 
 @njit(cache=True, error_model='numpy', inline='always')
@@ -215,6 +228,9 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
     h = opts[O_H_FIXED] if method == METHOD_RK4 else opts[O_H_INIT]
     locate = opts[O_LOCATE_STOPS] > 0.5 and prm[P_DYNAMIC] > 0.5 and method != METHOD_RK4
     hold = opts[O_HOLD_AFTER_REJECT] > 0.5
+    predictive = opts[O_PREDICTIVE] > 0.5
+    h_acc = 0.0           # > 0: the beat's last regular accepted step and its error norm
+    en_acc = 0.0
     h_aim = 0.0           # > 0: the step is aimed at a leaflet stop; then h_after follows it
     h_after = 0.0
     rejected = False
@@ -251,6 +267,11 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
                 h = h_after
             else:
                 h_new = next_step_size(h, h_try, en, elo, last)
+                if predictive and not last:
+                    if h_acc > 0.0:
+                        h_new = min(h_new, predictive_step_size(h_try, en, h_acc, en_acc, elo))
+                    h_acc = h_try
+                    en_acc = max(1e-2, en)
                 if hold and rejected:
                     h_new = min(h_new, h_try)
                 if locate:

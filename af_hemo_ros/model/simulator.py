@@ -37,10 +37,15 @@ DEFAULT_RTOL = 1e-3
 RTOL_RANGE = (1e-8, DEFAULT_RTOL)
 DEFAULT_RK4_DT_S = 5e-5
 # absolute tolerances at DEFAULT_RTOL (scaled with rtol): volumes ml, pressures mmHg, inductor
-# flows ml/s, leaflet angles rad, angular velocities rad/s. The leaflet's are tight because the
-# end-diastolic values are read at mitral closure, on the steep LV pressure rise: a leaflet
-# 0.005 rad off moved p_lved by 4e-3 (bench_model), 0.0005 rad by 2.8e-3, at the same cost
-DEFAULT_ATOL = (0.05, 0.05, 0.5, 0.0005, 0.5)
+# flows ml/s, leaflet angles rad, angular velocities rad/s. The leaflet's and the volumes' are
+# tight because the end-diastolic values are read at mitral closure, on the steep LV pressure
+# rise (bench_model, with predictive step control: volumes 0.05 ml -> 0.005 ml halved the p_lved
+# error at +3 % steps; a leaflet 0.005 rad off moved p_lved by 4e-3, 0.0005 rad by 2.8e-3); the
+# inductor flows' (0.5 -> 1.5 ml/s) decided many steps for no metric (-12 % steps). Measured on
+# the study's runs by benchmarks/bench_study_accuracy.py (docs/study.md, "Accuracy and speed")
+DEFAULT_ATOL = (0.005, 0.05, 1.5, 0.0005, 0.5)
+# the block tolerances before that change (issue 15's first integrator, integrator_issue_15_first)
+ISSUE_15_FIRST_ATOL = (0.05, 0.05, 0.5, 0.0005, 0.5)
 
 
 def integrator_before_issue_15(rtol: float) -> dict:
@@ -48,8 +53,15 @@ def integrator_before_issue_15(rtol: float) -> dict:
     leaflet stops only clamped after the step, step growth after a rejection, the leaflet
     tolerances then), for benchmarks that measure old against new in one run."""
     scale = rtol / DEFAULT_RTOL
-    return dict(method='rodas4', locate_stops=False, hold_after_reject=False,
+    return dict(method='rodas4', locate_stops=False, hold_after_reject=False, predictive=False,
                 atol=tuple(a * scale for a in (0.05, 0.05, 0.5, 0.005, 5.0)))
+
+
+def integrator_issue_15_first(rtol: float) -> dict:
+    """Simulator keywords of issue 15's first integrator at ``rtol`` (RODAS3, leaflet stops
+    located, no predictive step control, ISSUE_15_FIRST_ATOL), for benchmarks."""
+    scale = rtol / DEFAULT_RTOL
+    return dict(predictive=False, atol=tuple(a * scale for a in ISSUE_15_FIRST_ATOL))
 
 
 # integrator tolerance for finding steady states: the beat-to-beat jitter of the adaptive steps
@@ -120,14 +132,17 @@ class Simulator:
         default DEFAULT_ATOL scaled by rtol/DEFAULT_RTOL; norm: 'max' or 'rms' error norm;
         h_max_s: largest adaptive step [s]; locate_stops: redo a step in which a leaflet reaches
         its stop up to that instant (default) instead of only clamping after it;
-        hold_after_reject: no step growth right after a rejected step (default). The settings
-        before issue 15: integrator_before_issue_15(rtol).
+        hold_after_reject: no step growth right after a rejected step (default); predictive:
+        Gustafsson's predictive step-size control (default) or the standard controller only.
+        The settings before issue 15: integrator_before_issue_15(rtol); issue 15's first
+        integrator: integrator_issue_15_first(rtol).
     """
 
     def __init__(self, parameters: Parameters | None = None, atria_active: bool = True,
                  initial_state: np.ndarray | None = None, method: str = 'rodas3',
                  rtol: float = DEFAULT_RTOL, dt_s: float = DEFAULT_RK4_DT_S, h_max_s: float = 5e-3,
-                 atol=None, norm: str = 'max', locate_stops: bool = True, hold_after_reject: bool = True):
+                 atol=None, norm: str = 'max', locate_stops: bool = True, hold_after_reject: bool = True,
+                 predictive: bool = True):
         if method not in METHODS:
             raise ValueError(f'method must be one of {sorted(METHODS)}, got {method!r}')
         for name, v in (('rtol', rtol), ('dt_s', dt_s), ('h_max_s', h_max_s)):
@@ -157,6 +172,7 @@ class Simulator:
         self._opts[K.O_H_INIT] = 1e-4
         self._opts[K.O_LOCATE_STOPS] = float(locate_stops)
         self._opts[K.O_HOLD_AFTER_REJECT] = float(hold_after_reject)
+        self._opts[K.O_PREDICTIVE] = float(predictive)
         self._pending: Parameters | None = None
         self._prm = pack_parameters(self._params)
         self._timing = self._timing_vector(self._params)

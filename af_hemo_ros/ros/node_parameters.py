@@ -129,7 +129,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               's', 0.01, 60.0),
     ParamSpec('console', False, 'print a one-line summary per beat on stdout', effect='console'),
     ParamSpec('rtol', DEFAULT_RTOL, 'relative tolerance of the adaptive integrator (the model '
-              'default is tuned for real time; `af-hemo study` uses 3e-4)', '', *RTOL_RANGE,
+              'default, tuned for real time; `af-hemo study` uses it too)', '', *RTOL_RANGE,
               read_only=True),
     ParamSpec('parameters_file', '', 'model parameter YAML (empty: the shipped calibrated resting '
               'set)', read_only=True),

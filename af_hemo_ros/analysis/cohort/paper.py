@@ -3,7 +3,7 @@
 Patient with resting rate r: SHR series at r - g, HHR at r + g at 1 MET (g =
 ``paper_pair_half_gap_bpm``, 15 bpm: the paper's 70/100 bpm around 85), each + 20/40/60 bpm at
 4/6/8 METs, exactly as the study's runs (analysis/runner.py: steady-state start, warm-up,
-kept beats, rtol 3e-4), with the patient's parameters, its AF irregularity cv and its own RR
+kept beats, the study's rtol), with the patient's parameters, its AF irregularity cv and its own RR
 seed shared by its 8 runs (common random numbers within a patient, as in the study). Its VCIs
 come from analysis/vci.py, as the study's.
 """
