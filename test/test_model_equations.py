@@ -164,3 +164,36 @@ def test_initial_state_matches_ks_and_volume():
     assert y[1] == pytest.approx(500.0) and y[3] == pytest.approx(500.0)
     assert compliances(p) @ y == pytest.approx(1327.4)
     assert compliances(Parameters()) @ initial_state(Parameters(stressed_volume_ml=1000)) == pytest.approx(1000)
+
+
+def test_leaflets_on_their_stops_read_the_trigonometry_table_with_the_same_numbers():
+    """valve_terms takes cos/sin of a leaflet resting exactly on a stop from pack_parameters'
+    table (a speed-up): the table holds leaflet_trig's floats, and valve_terms gives bit for bit
+    what the valve laws give with the trigonometry computed."""
+    from af_hemo_ros.model.circulation import (I_OMEGA, I_THETA, P_ARDEN, P_CQ, P_KB, P_KF,
+                                               P_KF_MI, P_KP, P_KP_MI, P_KV, P_THMAX, P_THMIN,
+                                               P_TRIG_MAX, P_TRIG_MIN, VALVE_FROM, VALVE_TO,
+                                               chamber_pressures, valve_terms)
+    from af_hemo_ros.model.valves import leaflet_force, leaflet_trig
+    p = Parameters()
+    prm = pack_parameters(p)
+    assert tuple(prm[P_TRIG_MIN:P_TRIG_MIN + 4]) == leaflet_trig(prm[P_THMIN])
+    for k in range(4):
+        j = P_TRIG_MAX + 4 * k
+        assert tuple(prm[j:j + 4]) == leaflet_trig(prm[P_THMAX + k])
+    y = initial_state(p)
+    E = np.array([0.15, 2.0, 0.1, 0.6])
+    pr = np.empty(10)
+    for stops in ([prm[P_THMIN]] * 4, [prm[P_THMAX + k] for k in range(4)]):
+        y[I_THETA:I_THETA + 4] = stops
+        y[I_OMEGA:I_OMEGA + 4] = 0.0
+        chamber_pressures(y, E, prm, pr)
+        for k in range(4):
+            dp = pr[VALVE_FROM[k]] - pr[VALVE_TO[k]]
+            th = y[I_THETA + k]
+            q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
+            kp, kf = (prm[P_KP_MI], prm[P_KF_MI]) if k == 0 else (prm[P_KP], prm[P_KF])
+            F, f_dp, f_q, f_th = leaflet_force(dp, q, th, 0.0, kp, kf, prm[P_KB], prm[P_KV + k])
+            gate = leaflet_gate(F, th, prm[P_THMIN], prm[P_THMAX + k])
+            expected = (q, gq, qth, F * gate, gate * (f_dp + f_q * gq), gate * (f_th + f_q * qth), -gate * kf)
+            assert valve_terms(y, pr, prm, k) == expected

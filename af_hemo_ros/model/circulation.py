@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .parameters import Parameters
-from .valves import dynamic_valve_flow, leaflet_force, leaflet_gate, orifice_valve_flow
+from .valves import dynamic_valve_flow_trig, leaflet_force_trig, leaflet_gate, leaflet_trig, orifice_valve_flow
 
 N_STATE = 22
 STATE_NAMES = ('V_la', 'V_lv', 'V_ra', 'V_rv', 'p_sas', 'p_sat', 'p_svn', 'p_pas', 'p_pat', 'p_pvn',
@@ -58,7 +58,10 @@ P_THMIN = 44    # [rad]
 P_ARDEN = 45    # (1 - cos theta_max,healthy)^2
 P_DYNAMIC = 46  # 1.0 dynamic valves, 0.0 orifice
 P_KP_MI, P_KF_MI = 47, 48   # the mitral valve's own K_p, K_f (the others use P_KP, P_KF)
-N_PRM = 49
+# valves.leaflet_trig at the stops: at theta_min (49..52), at each valve's theta_max (53..68)
+P_TRIG_MIN = 49
+P_TRIG_MAX = 53
+N_PRM = 69
 
 VALVE_NAMES = ('mi', 'ao', 'ti', 'po')
 _CHAMBERS = ('la', 'lv', 'ra', 'rv')
@@ -95,6 +98,9 @@ def pack_parameters(p: Parameters) -> np.ndarray:
     v[P_THMIN] = math.radians(p.theta_min_deg)
     v[P_ARDEN] = (1.0 - math.cos(math.radians(p.theta_max_healthy_deg))) ** 2
     v[P_DYNAMIC] = 1.0 if p.valve_model == 'dynamic' else 0.0
+    v[P_TRIG_MIN:P_TRIG_MIN + 4] = leaflet_trig(v[P_THMIN])
+    for i in range(4):
+        v[P_TRIG_MAX + 4 * i:P_TRIG_MAX + 4 * i + 4] = leaflet_trig(v[P_THMAX + i])
     return v
 
 
@@ -163,10 +169,19 @@ def valve_terms(y, pr, prm, k):
     if prm[P_DYNAMIC] > 0.5:
         th = y[I_THETA + k]
         om = y[I_OMEGA + k]
-        q, gq, qth = dynamic_valve_flow(dp, th, prm[P_CQ + k], prm[P_ARDEN])
+        # a leaflet resting exactly on a stop (most of the time) takes its trigonometry from the
+        # table pack_parameters filled with the same function: the same numbers, no sin/cos
+        if th == prm[P_THMIN]:
+            trig = (prm[P_TRIG_MIN], prm[P_TRIG_MIN + 1], prm[P_TRIG_MIN + 2], prm[P_TRIG_MIN + 3])
+        elif th == prm[P_THMAX + k]:
+            j = P_TRIG_MAX + 4 * k
+            trig = (prm[j], prm[j + 1], prm[j + 2], prm[j + 3])
+        else:
+            trig = leaflet_trig(th)
+        q, gq, qth = dynamic_valve_flow_trig(dp, trig[0], trig[1], prm[P_CQ + k], prm[P_ARDEN])
         kp = prm[P_KP_MI] if k == 0 else prm[P_KP]
         kf = prm[P_KF_MI] if k == 0 else prm[P_KF]
-        F, dF_ddp, dF_dq, dF_dth = leaflet_force(dp, q, th, om, kp, kf, prm[P_KB], prm[P_KV + k])
+        F, dF_ddp, dF_dq, dF_dth = leaflet_force_trig(dp, q, trig, om, kp, kf, prm[P_KB], prm[P_KV + k])
         gate = leaflet_gate(F, th, prm[P_THMIN], prm[P_THMAX + k])
         return (q, gq, qth, F * gate, gate * (dF_ddp + dF_dq * gq), gate * (dF_dth + dF_dq * qth),
                 -gate * kf)

@@ -234,6 +234,7 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
     h_aim = 0.0           # > 0: the step is aimed at a leaflet stop; then h_after follows it
     h_after = 0.0
     rejected = False
+    retry = False         # this trial step starts where the last one did (its Jacobian holds)
 
     while t < t_end:
         # ---- 1. step control: one trial step, accepted or retried -------------------------
@@ -252,8 +253,9 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
             if method == METHOD_ODE23S:
                 ok = ode23s_step(y, t, h_try, beat, prm, f0, yb, fb, err, E, dE, ws)
             else:
-                ok = rodas_step(y, t, h_try, beat, prm, f0, yb, fb, err, E, dE, ws, coef, Kst)
+                ok = rodas_step(y, t, h_try, beat, prm, f0, yb, fb, err, E, dE, ws, coef, Kst, retry)
             en = error_norm(y, yb, err, atol, rtol, rms) if ok else REJECTED
+            retry = True
             if en > 1.0:
                 n_rej += 1
                 h = rejected_step_size(h_try, en, elo)
@@ -285,6 +287,7 @@ def integrate_beat(y, rr, beat, prm, carry, sample_times, samples, row, opts, co
                         continue
                 h = h_new
             rejected = False
+            retry = False
         if not _all_finite(yb):
             return STATUS_NONFINITE, t + h_try
         n_steps += 1

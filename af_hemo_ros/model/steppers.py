@@ -126,9 +126,10 @@ def ode23s_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws):
 
 
 @njit(cache=True, error_model='numpy')
-def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst):
+def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst, same_point):
     """One step of a KPP-form Rosenbrock method (coef = (a, c, m, e, alpha, gamma, (γ, elo))).
-    fnew = f(t+h, ynew). Returns False if W = I - γhJ is singular.
+    fnew = f(t+h, ynew). Returns False if W = I - γhJ is singular. same_point: the last call
+    was at the same (t, y) (a retry), so ws still holds its Jacobian and ∂f/∂t (the same numbers).
 
     The factorisation and the stage solves are written out here rather than calling
     _factor_w/_w_solve as ode23s_step does: that costs ~10-25 % of the whole integration
@@ -151,7 +152,8 @@ def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst):
     piv = ws.piv
     elastances(t, beat, prm, E, dE)
     hg = h * gdiag[0]
-    jacobian_ring_work(y, E, dE, prm, Jc, jv, ft, sc, pr, ws.dpt)
+    if not same_point:
+        jacobian_ring_work(y, E, dE, prm, Jc, jv, ft, sc, pr, ws.dpt)
     structured = linsolve.factor(Jc, jv, hg, prm[P_DYNAMIC] > 0.5, Wc, vc)
     if not structured:
         jacobian(y, E, dE, prm, ws.J, ft)

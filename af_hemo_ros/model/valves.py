@@ -17,17 +17,39 @@ from numba import njit
 DP_REGULARIZATION_MMHG = 1e-2
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def leaflet_trig(theta):
+    """(cos θ, sin θ, sin 2θ, cos 2θ): all the trigonometry of the valve laws at angle θ. The
+    integrator reads them from a table when a leaflet rests exactly on a stop
+    (circulation.valve_terms), so they are computed in one place."""
+    return math.cos(theta), math.sin(theta), math.sin(2.0 * theta), math.cos(2.0 * theta)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def area_ratio_trig(cos_th, sin_th, ar_denominator):
+    """area_ratio from cos θ and sin θ."""
+    c = 1.0 - cos_th
+    return c * c / ar_denominator, 2.0 * c * sin_th / ar_denominator
+
+
 @njit(cache=True, error_model='numpy')
 def area_ratio(theta, ar_denominator):
     """Orifice area ratio AR(θ) and dAR/dθ; ar_denominator = (1 - cos θ_max,healthy)²."""
-    c = 1.0 - math.cos(theta)
-    return c * c / ar_denominator, 2.0 * c * math.sin(theta) / ar_denominator
+    cos_th, sin_th, _s2, _c2 = leaflet_trig(theta)
+    return area_ratio_trig(cos_th, sin_th, ar_denominator)
 
 
 @njit(cache=True, error_model='numpy')
 def dynamic_valve_flow(dp, theta, CQ, ar_denominator):
     """Flow [ml/s] of a dynamic valve and its partial derivatives (dQ/dΔp, dQ/dθ)."""
-    ar, dar = area_ratio(theta, ar_denominator)
+    cos_th, sin_th, _s2, _c2 = leaflet_trig(theta)
+    return dynamic_valve_flow_trig(dp, cos_th, sin_th, CQ, ar_denominator)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def dynamic_valve_flow_trig(dp, cos_th, sin_th, CQ, ar_denominator):
+    """dynamic_valve_flow from cos θ and sin θ."""
+    ar, dar = area_ratio_trig(cos_th, sin_th, ar_denominator)
     adp = abs(dp)
     root = math.sqrt(adp)
     sgn = 1.0 if dp >= 0.0 else -1.0
@@ -48,13 +70,18 @@ def orifice_valve_flow(dp, CQ):
 @njit(cache=True, error_model='numpy')
 def leaflet_force(dp, q, theta, omega, K_p, K_f, K_b, K_v):
     """Angular acceleration drive F [rad/s²] of the leaflet ODE and dF/dΔp|_Q, dF/dQ, dF/dθ|_Q."""
-    c = math.cos(theta)
-    s2 = math.sin(2.0 * theta)
+    return leaflet_force_trig(dp, q, leaflet_trig(theta), omega, K_p, K_f, K_b, K_v)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def leaflet_force_trig(dp, q, trig, omega, K_p, K_f, K_b, K_v):
+    """leaflet_force from trig = leaflet_trig(θ)."""
+    c, s1, s2, c2 = trig
     fwd = 1.0 if q > 0.0 else 0.0
     f = K_p * dp * c - K_f * omega + K_b * q * c - K_v * q * s2 * fwd
     df_ddp = K_p * c
     df_dq = K_b * c - K_v * s2 * fwd
-    df_dth = -K_p * dp * math.sin(theta) - K_b * q * math.sin(theta) - 2.0 * K_v * q * math.cos(2.0 * theta) * fwd
+    df_dth = -K_p * dp * s1 - K_b * q * s1 - 2.0 * K_v * q * c2 * fwd
     return f, df_ddp, df_dq, df_dth
 
 
