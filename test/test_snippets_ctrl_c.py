@@ -8,10 +8,13 @@ create_node and create_subscription makes rclpy's handler shut the context down 
 program (seen once under load: RCLError "context is invalid").
 """
 import re
+import select
 import signal
 from pathlib import Path
 
 import pytest
+from af_hemo_msgs.msg import BeatMetrics
+from std_msgs.msg import Float64
 
 from ros_helpers import RosHarness, managed_process
 
@@ -56,6 +59,7 @@ def test_the_docs_have_the_snippets_users_copy():
 
 
 BEATS, SET_EXERCISE = '/virtual_patient/beat', '/virtual_patient/set_exercise'
+RATE_COMMAND = '/virtual_patient/heart_rate_command'
 LAST_PARAMETER_CLIENT = '/virtual_patient/set_parameters_atomically'   # AsyncParameterClient's last
 
 
@@ -90,12 +94,36 @@ def ignore_sigint():
 WAITING = [p for p in SNIPPETS if 'wait_for_service' in p.values[0]]
 
 
+def handled_a_beat(ros, proc, code: str):
+    """For a snippet that spins on the beats (``rclpy.spin(node)``): publish beats until it has
+    visibly handled one (printed a line, or published a rate command), i.e. it is inside
+    rclpy.spin's wait. A SIGINT in spin's first milliseconds instead can hit a race inside
+    rclpy's executor start-up (its wake-up is registered after the signal was handled: the wait
+    never returns; seen once in a clean-clone run) — not the snippet's code, and not what a
+    user's Ctrl-C meets. Other snippets: True at once."""
+    if 'rclpy.spin(node)' not in code:
+        return lambda: True
+    beats = ros.publisher(BeatMetrics, BEATS)
+    commands = ros.subscribe(Float64, RATE_COMMAND)
+    out = proc.stdout.fileno()
+
+    def handled() -> bool:
+        if commands.messages or select.select([out], [], [], 0)[0]:
+            ros.probe.destroy_publisher(beats)
+            return True
+        beats.publish(BeatMetrics(heart_rate_bpm=70.0, met=1.0))
+        return False
+    return handled
+
+
 def interrupt_once_running(ros, tmp_path, code: str, node: str, **popen_kwargs):
     """Run the snippet, SIGINT it once it is set up; it must exit 0 without a traceback."""
     script = tmp_path / 'snippet.py'
     script.write_text(code)
     with managed_process(['python', str(script)], cwd=tmp_path, **popen_kwargs) as proc:
         running = ros.spin_until(lambda: set_up(ros.probe, node) or proc.poll() is not None, 60)
+        if running and proc.poll() is None:
+            running = ros.spin_until(handled_a_beat(ros, proc, code), 60)
         if not running or proc.poll() is not None:
             proc.kill()
             pytest.fail(f'{node} did not get going: {proc.communicate(timeout=30)[1]}')
