@@ -18,1595 +18,1595 @@ variants:
       the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1049.7668915896763
-      E_lv_min: 0.07371695294496228
-      R_par: 0.029360132932368763
-      T_pwb_1s: 0.9150691308339038
+      stressed_volume_ml: 1050.165808509222
+      E_lv_min: 0.07428302967387145
+      R_par: 0.027851852465559095
+      T_pwb_1s: 0.9156835516285494
     in_sample:
-      rms_percent: 4.6048733693020765
-      max_abs_percent: 20.479146181249586
+      rms_percent: 4.541220384180906
+      max_abs_percent: 20.55225819638793
       within_5: 55
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 48.694443466932235
-      P_sas_dias: 25.704960585169424
-      CO: 174.47928265510183
+      P_sas_syst: 48.98838257914271
+      P_sas_dias: 25.946087524471473
+      CO: 175.04890538258277
     cv:
-      rms_percent: 5.572365282236559
-      max_abs_percent: 21.414806595329683
+      rms_percent: 5.602694208928128
+      max_abs_percent: 21.437071004403975
       within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1054.2666067992257
-          E_lv_min: 0.08080260952793848
-          R_par: 0.023669744868649454
-          T_pwb_1s: 0.9227696019444761
-        evaluations: 39
+          stressed_volume_ml: 1054.1503539966163
+          E_lv_min: 0.08080963544221231
+          R_par: 0.024103802210980043
+          T_pwb_1s: 0.9227840217317501
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1049.6915037748843
-          E_lv_min: 0.07372519207568268
-          R_par: 0.028780787475216084
-          T_pwb_1s: 0.9137905829008316
-        evaluations: 33
+          stressed_volume_ml: 1049.3738099183086
+          E_lv_min: 0.07338273456655652
+          R_par: 0.02828723881780095
+          T_pwb_1s: 0.9135210976721855
+        evaluations: 51
       '6':
         values:
-          stressed_volume_ml: 1050.4738005631946
-          E_lv_min: 0.07340782821176295
-          R_par: 0.02832974295341853
-          T_pwb_1s: 0.9130889767187723
-        evaluations: 27
+          stressed_volume_ml: 1050.1325901739294
+          E_lv_min: 0.0727942487416135
+          R_par: 0.028034891269540573
+          T_pwb_1s: 0.9125998921383777
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1052.404844405371
-          E_lv_min: 0.07485151811451253
-          R_par: 0.025996549863741756
-          T_pwb_1s: 0.916793626904226
-        evaluations: 28
+          stressed_volume_ml: 1052.3272982465555
+          E_lv_min: 0.07468154667077567
+          R_par: 0.025974677334502195
+          T_pwb_1s: 0.9167313677903604
+        evaluations: 33
   A-mean:
     description: k = 0.5 fixed, P-wave with the same sqrt law, exercise volume from
       the initial state; durations from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1049.7668915896763
-      E_lv_min: 0.07371695294496228
-      R_par: 0.029360132932368763
-      T_pwb_1s: 0.9150691308339038
+      stressed_volume_ml: 1050.165808509222
+      E_lv_min: 0.07428302967387145
+      R_par: 0.027851852465559095
+      T_pwb_1s: 0.9156835516285494
     in_sample:
-      rms_percent: 4.6048733693020765
-      max_abs_percent: 20.479146181249586
+      rms_percent: 4.541220384180906
+      max_abs_percent: 20.55225819638793
       within_5: 55
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 48.694443466932235
-      P_sas_dias: 25.704960585169424
-      CO: 174.47928265510183
+      P_sas_syst: 48.98838257914271
+      P_sas_dias: 25.946087524471473
+      CO: 175.04890538258277
     cv:
-      rms_percent: 5.572365282236559
-      max_abs_percent: 21.414806595329683
+      rms_percent: 5.602694208928128
+      max_abs_percent: 21.437071004403975
       within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1054.2666067992257
-          E_lv_min: 0.08080260952793848
-          R_par: 0.023669744868649454
-          T_pwb_1s: 0.9227696019444761
-        evaluations: 39
+          stressed_volume_ml: 1054.1503539966163
+          E_lv_min: 0.08080963544221231
+          R_par: 0.024103802210980043
+          T_pwb_1s: 0.9227840217317501
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1049.6915037748843
-          E_lv_min: 0.07372519207568268
-          R_par: 0.028780787475216084
-          T_pwb_1s: 0.9137905829008316
-        evaluations: 33
+          stressed_volume_ml: 1049.3738099183086
+          E_lv_min: 0.07338273456655652
+          R_par: 0.02828723881780095
+          T_pwb_1s: 0.9135210976721855
+        evaluations: 51
       '6':
         values:
-          stressed_volume_ml: 1050.4738005631946
-          E_lv_min: 0.07340782821176295
-          R_par: 0.02832974295341853
-          T_pwb_1s: 0.9130889767187723
-        evaluations: 27
+          stressed_volume_ml: 1050.1325901739294
+          E_lv_min: 0.0727942487416135
+          R_par: 0.028034891269540573
+          T_pwb_1s: 0.9125998921383777
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1052.404844405371
-          E_lv_min: 0.07485151811451253
-          R_par: 0.025996549863741756
-          T_pwb_1s: 0.916793626904226
-        evaluations: 28
+          stressed_volume_ml: 1052.3272982465555
+          E_lv_min: 0.07468154667077567
+          R_par: 0.025974677334502195
+          T_pwb_1s: 0.9167313677903604
+        evaluations: 33
     twin_of: A
   B:
     description: k fitted, P-wave with the same exponent (k_a = k)
     n_free: 5
     values:
-      stressed_volume_ml: 1056.4770257535276
-      E_lv_min: 0.07271428921048856
-      R_par: 0.025370345140814266
-      T_pwb_1s: 0.9158025900490931
-      timing_exponent: 0.38297210101374507
+      stressed_volume_ml: 1056.7836680702837
+      E_lv_min: 0.07279691765488269
+      R_par: 0.025076198911816734
+      T_pwb_1s: 0.9158583931423647
+      timing_exponent: 0.3806586647945134
     in_sample:
-      rms_percent: 3.8661268261372093
-      max_abs_percent: 15.74745926483897
-      within_5: 59
+      rms_percent: 3.862756391208169
+      max_abs_percent: 15.658816724610148
+      within_5: 58
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 40.84210291716541
-      P_sas_dias: 21.334361409449198
-      CO: 161.16744787966292
+      P_sas_syst: 40.69903804536445
+      P_sas_dias: 21.255807797559022
+      CO: 160.93109209240183
     cv:
-      rms_percent: 4.5873522206125985
-      max_abs_percent: 16.28450799140808
-      within_5: 57
+      rms_percent: 4.6449289720214475
+      max_abs_percent: 17.01440045382042
+      within_5: 58
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1058.7097211835408
-          E_lv_min: 0.07600156363672884
-          R_par: 0.023967417440431717
-          T_pwb_1s: 0.9207719131963514
-          timing_exponent: 0.39086562860421914
-        evaluations: 31
+          stressed_volume_ml: 1058.237426639354
+          E_lv_min: 0.07612539033766308
+          R_par: 0.023929849386996157
+          T_pwb_1s: 0.9210636331550017
+          timing_exponent: 0.3951574804471146
+        evaluations: 39
       '4':
         values:
-          stressed_volume_ml: 1057.7008216421762
-          E_lv_min: 0.07129683329060052
-          R_par: 0.024807123190446888
-          T_pwb_1s: 0.9123059672591355
-          timing_exponent: 0.3802526113112771
-        evaluations: 52
+          stressed_volume_ml: 1057.4324735635053
+          E_lv_min: 0.07112569452436182
+          R_par: 0.02510962277533945
+          T_pwb_1s: 0.9119656830592141
+          timing_exponent: 0.3834376561977845
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1057.1150351802203
-          E_lv_min: 0.07262818419489157
-          R_par: 0.025264834067036585
-          T_pwb_1s: 0.9139766212766997
-          timing_exponent: 0.3918786960066651
-        evaluations: 37
+          stressed_volume_ml: 1057.151131556603
+          E_lv_min: 0.07248635828744492
+          R_par: 0.02529497734160432
+          T_pwb_1s: 0.9139374198661387
+          timing_exponent: 0.390777829709885
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1054.0777367979417
-          E_lv_min: 0.07313968382199713
-          R_par: 0.02553908828843996
-          T_pwb_1s: 0.9167794994316647
-          timing_exponent: 0.37925764953511915
-        evaluations: 46
+          stressed_volume_ml: 1053.7742405782792
+          E_lv_min: 0.07338298297901144
+          R_par: 0.025959980580270298
+          T_pwb_1s: 0.9168099975839049
+          timing_exponent: 0.39807109712779926
+        evaluations: 42
   B-mean:
     description: k fitted, P-wave with the same exponent (k_a = k); durations from
       the running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1056.4770257535276
-      E_lv_min: 0.07271428921048856
-      R_par: 0.025370345140814266
-      T_pwb_1s: 0.9158025900490931
-      timing_exponent: 0.38297210101374507
+      stressed_volume_ml: 1056.7836680702837
+      E_lv_min: 0.07279691765488269
+      R_par: 0.025076198911816734
+      T_pwb_1s: 0.9158583931423647
+      timing_exponent: 0.3806586647945134
     in_sample:
-      rms_percent: 3.8661268261372093
-      max_abs_percent: 15.74745926483897
-      within_5: 59
+      rms_percent: 3.862756391208169
+      max_abs_percent: 15.658816724610148
+      within_5: 58
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 40.84210291716541
-      P_sas_dias: 21.334361409449198
-      CO: 161.16744787966292
+      P_sas_syst: 40.69903804536445
+      P_sas_dias: 21.255807797559022
+      CO: 160.93109209240183
     cv:
-      rms_percent: 4.5873522206125985
-      max_abs_percent: 16.28450799140808
-      within_5: 57
+      rms_percent: 4.6449289720214475
+      max_abs_percent: 17.01440045382042
+      within_5: 58
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1058.7097211835408
-          E_lv_min: 0.07600156363672884
-          R_par: 0.023967417440431717
-          T_pwb_1s: 0.9207719131963514
-          timing_exponent: 0.39086562860421914
-        evaluations: 31
+          stressed_volume_ml: 1058.237426639354
+          E_lv_min: 0.07612539033766308
+          R_par: 0.023929849386996157
+          T_pwb_1s: 0.9210636331550017
+          timing_exponent: 0.3951574804471146
+        evaluations: 39
       '4':
         values:
-          stressed_volume_ml: 1057.7008216421762
-          E_lv_min: 0.07129683329060052
-          R_par: 0.024807123190446888
-          T_pwb_1s: 0.9123059672591355
-          timing_exponent: 0.3802526113112771
-        evaluations: 52
+          stressed_volume_ml: 1057.4324735635053
+          E_lv_min: 0.07112569452436182
+          R_par: 0.02510962277533945
+          T_pwb_1s: 0.9119656830592141
+          timing_exponent: 0.3834376561977845
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1057.1150351802203
-          E_lv_min: 0.07262818419489157
-          R_par: 0.025264834067036585
-          T_pwb_1s: 0.9139766212766997
-          timing_exponent: 0.3918786960066651
-        evaluations: 37
+          stressed_volume_ml: 1057.151131556603
+          E_lv_min: 0.07248635828744492
+          R_par: 0.02529497734160432
+          T_pwb_1s: 0.9139374198661387
+          timing_exponent: 0.390777829709885
+        evaluations: 39
       '8':
         values:
-          stressed_volume_ml: 1054.0777367979417
-          E_lv_min: 0.07313968382199713
-          R_par: 0.02553908828843996
-          T_pwb_1s: 0.9167794994316647
-          timing_exponent: 0.37925764953511915
-        evaluations: 46
+          stressed_volume_ml: 1053.7742405782792
+          E_lv_min: 0.07338298297901144
+          R_par: 0.025959980580270298
+          T_pwb_1s: 0.9168099975839049
+          timing_exponent: 0.39807109712779926
+        evaluations: 42
     twin_of: B
   C:
     description: k fitted, P-wave lead and width fixed in seconds (k_a = 0)
     n_free: 5
     values:
-      stressed_volume_ml: 1055.1757328108365
-      E_lv_min: 0.07240379783492386
-      R_par: 0.02579562167547195
-      T_pwb_1s: 0.9165035414843342
-      timing_exponent: 0.4058987932497658
+      stressed_volume_ml: 1054.138902983479
+      E_lv_min: 0.07185058042428119
+      R_par: 0.026066829353763657
+      T_pwb_1s: 0.9159685282977941
+      timing_exponent: 0.41274960030524516
     in_sample:
-      rms_percent: 3.393678387946228
-      max_abs_percent: 12.331612087233001
-      within_5: 59
+      rms_percent: 3.389605556511728
+      max_abs_percent: 12.06663065300747
+      within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.180236035326786
-      P_sas_dias: 21.23021727427361
-      CO: 161.34673046889696
+      P_sas_syst: 41.45324096337573
+      P_sas_dias: 21.33464799943594
+      CO: 161.7635436995586
     cv:
-      rms_percent: 4.051210575955537
-      max_abs_percent: 13.870975023601694
+      rms_percent: 4.233217236677834
+      max_abs_percent: 15.247552745784931
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.1818064548577
-          E_lv_min: 0.0732218432146818
-          R_par: 0.025472841161305052
-          T_pwb_1s: 0.9197062158923931
-          timing_exponent: 0.40378940385385703
-        evaluations: 39
+          stressed_volume_ml: 1056.6671207023726
+          E_lv_min: 0.07539979624412867
+          R_par: 0.024015150921261687
+          T_pwb_1s: 0.9209558849283094
+          timing_exponent: 0.4169982780885679
+        evaluations: 31
       '4':
         values:
-          stressed_volume_ml: 1055.9495747964754
-          E_lv_min: 0.07099189517655262
-          R_par: 0.0254090947574831
-          T_pwb_1s: 0.9121543933806271
-          timing_exponent: 0.41163369570289676
-        evaluations: 56
+          stressed_volume_ml: 1056.0149244174995
+          E_lv_min: 0.07099139253688001
+          R_par: 0.02550634130421379
+          T_pwb_1s: 0.9120860794668089
+          timing_exponent: 0.41180786861239166
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1055.8126056401616
-          E_lv_min: 0.07254219019890167
-          R_par: 0.025216577494334712
-          T_pwb_1s: 0.9154381042146349
-          timing_exponent: 0.41407117238794067
-        evaluations: 56
+          stressed_volume_ml: 1055.7695439225597
+          E_lv_min: 0.07255618141261519
+          R_par: 0.025572845265069286
+          T_pwb_1s: 0.9152743352188016
+          timing_exponent: 0.4191579431118958
+        evaluations: 20
       '8':
         values:
-          stressed_volume_ml: 1053.671461831415
-          E_lv_min: 0.07265166247315095
-          R_par: 0.02571404818331685
-          T_pwb_1s: 0.9172365323241131
-          timing_exponent: 0.3983154646752886
-        evaluations: 31
+          stressed_volume_ml: 1054.076282954914
+          E_lv_min: 0.0728397202061266
+          R_par: 0.025907755594792657
+          T_pwb_1s: 0.917382123775688
+          timing_exponent: 0.39791878104076606
+        evaluations: 32
   C-mean:
     description: k fitted, P-wave lead and width fixed in seconds (k_a = 0); durations
       from the running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1055.1757328108365
-      E_lv_min: 0.07240379783492386
-      R_par: 0.02579562167547195
-      T_pwb_1s: 0.9165035414843342
-      timing_exponent: 0.4058987932497658
+      stressed_volume_ml: 1054.138902983479
+      E_lv_min: 0.07185058042428119
+      R_par: 0.026066829353763657
+      T_pwb_1s: 0.9159685282977941
+      timing_exponent: 0.41274960030524516
     in_sample:
-      rms_percent: 3.393678387946228
-      max_abs_percent: 12.331612087233001
-      within_5: 59
+      rms_percent: 3.389605556511728
+      max_abs_percent: 12.06663065300747
+      within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.180236035326786
-      P_sas_dias: 21.23021727427361
-      CO: 161.34673046889696
+      P_sas_syst: 41.45324096337573
+      P_sas_dias: 21.33464799943594
+      CO: 161.7635436995586
     cv:
-      rms_percent: 4.051210575955537
-      max_abs_percent: 13.870975023601694
+      rms_percent: 4.233217236677834
+      max_abs_percent: 15.247552745784931
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.1818064548577
-          E_lv_min: 0.0732218432146818
-          R_par: 0.025472841161305052
-          T_pwb_1s: 0.9197062158923931
-          timing_exponent: 0.40378940385385703
-        evaluations: 39
+          stressed_volume_ml: 1056.6671207023726
+          E_lv_min: 0.07539979624412867
+          R_par: 0.024015150921261687
+          T_pwb_1s: 0.9209558849283094
+          timing_exponent: 0.4169982780885679
+        evaluations: 31
       '4':
         values:
-          stressed_volume_ml: 1055.9495747964754
-          E_lv_min: 0.07099189517655262
-          R_par: 0.0254090947574831
-          T_pwb_1s: 0.9121543933806271
-          timing_exponent: 0.41163369570289676
-        evaluations: 56
+          stressed_volume_ml: 1056.0149244174995
+          E_lv_min: 0.07099139253688001
+          R_par: 0.02550634130421379
+          T_pwb_1s: 0.9120860794668089
+          timing_exponent: 0.41180786861239166
+        evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1055.8126056401616
-          E_lv_min: 0.07254219019890167
-          R_par: 0.025216577494334712
-          T_pwb_1s: 0.9154381042146349
-          timing_exponent: 0.41407117238794067
-        evaluations: 56
+          stressed_volume_ml: 1055.7695439225597
+          E_lv_min: 0.07255618141261519
+          R_par: 0.025572845265069286
+          T_pwb_1s: 0.9152743352188016
+          timing_exponent: 0.4191579431118958
+        evaluations: 20
       '8':
         values:
-          stressed_volume_ml: 1053.671461831415
-          E_lv_min: 0.07265166247315095
-          R_par: 0.02571404818331685
-          T_pwb_1s: 0.9172365323241131
-          timing_exponent: 0.3983154646752886
-        evaluations: 31
+          stressed_volume_ml: 1054.076282954914
+          E_lv_min: 0.0728397202061266
+          R_par: 0.025907755594792657
+          T_pwb_1s: 0.917382123775688
+          timing_exponent: 0.39791878104076606
+        evaluations: 32
     twin_of: C
   D:
     description: k fitted, k_a fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1055.6571832831876
-      E_lv_min: 0.07259872138375739
-      R_par: 0.024714796696484305
-      T_pwb_1s: 0.916857062248473
-      timing_exponent: 0.4027344782733371
-      atrial_timing_exponent: 0.007213414677129051
+      stressed_volume_ml: 1055.1744877211631
+      E_lv_min: 0.0723624244428467
+      R_par: 0.025483780627354458
+      T_pwb_1s: 0.9164301232128704
+      timing_exponent: 0.40918907084859124
+      atrial_timing_exponent: 0.0006547768720781898
     in_sample:
-      rms_percent: 3.426302125211797
-      max_abs_percent: 12.563412305497113
+      rms_percent: 3.3918763913747214
+      max_abs_percent: 12.327049631852427
       within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.184618112173595
-      P_sas_dias: 21.286810630845764
-      CO: 161.41632286678015
+      P_sas_syst: 41.411806551460195
+      P_sas_dias: 21.364445202069394
+      CO: 161.74428497688172
     cv:
-      rms_percent: 4.325508812307614
-      max_abs_percent: 15.57949661139566
+      rms_percent: 3.9501700765999646
+      max_abs_percent: 14.328556159659412
       within_5: 60
-      within_10: 60
+      within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.2540155552524
-          E_lv_min: 0.07591945473505769
-          R_par: 0.023807551427546148
-          T_pwb_1s: 0.9210431511880416
-          timing_exponent: 0.4173423268899016
-          atrial_timing_exponent: 0.0010873916517579664
-        evaluations: 34
+          stressed_volume_ml: 1055.5171366020732
+          E_lv_min: 0.0723378566055503
+          R_par: 0.025401128659665782
+          T_pwb_1s: 0.9182078818765335
+          timing_exponent: 0.40223524655417686
+          atrial_timing_exponent: 0.0036221226744871386
+        evaluations: 33
       '4':
         values:
-          stressed_volume_ml: 1057.3261030159742
-          E_lv_min: 0.07120442424248698
-          R_par: 0.024668780615615334
-          T_pwb_1s: 0.9115953704380951
-          timing_exponent: 0.4073766067379984
-          atrial_timing_exponent: 6.76984318438297e-07
-        evaluations: 68
+          stressed_volume_ml: 1056.3541034152793
+          E_lv_min: 0.07097170288241865
+          R_par: 0.025417525463603888
+          T_pwb_1s: 0.9118426870987941
+          timing_exponent: 0.41077604432236786
+          atrial_timing_exponent: 4.379500841533155e-05
+        evaluations: 46
       '6':
         values:
-          stressed_volume_ml: 1055.7796297962757
-          E_lv_min: 0.07249871267535514
-          R_par: 0.02513406666357078
-          T_pwb_1s: 0.9153456598775225
-          timing_exponent: 0.41382609421622596
-          atrial_timing_exponent: 0.0100540412766327
-        evaluations: 57
+          stressed_volume_ml: 1055.8617134398085
+          E_lv_min: 0.07240073019116168
+          R_par: 0.025657014600349238
+          T_pwb_1s: 0.915334094369058
+          timing_exponent: 0.4143296226249088
+          atrial_timing_exponent: 0.004143349128173197
+        evaluations: 44
       '8':
         values:
-          stressed_volume_ml: 1054.173417761838
-          E_lv_min: 0.07315397699834866
-          R_par: 0.025490337005401004
-          T_pwb_1s: 0.9175412593471727
-          timing_exponent: 0.4017112174935052
-          atrial_timing_exponent: 0.013699196684921028
-        evaluations: 44
+          stressed_volume_ml: 1053.5303116281614
+          E_lv_min: 0.07255580714470161
+          R_par: 0.025688706656466925
+          T_pwb_1s: 0.9172962763147271
+          timing_exponent: 0.40886134142767055
+          atrial_timing_exponent: 0.001920888057220727
+        evaluations: 78
   D-mean:
     description: k fitted, k_a fitted; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1055.6571832831876
-      E_lv_min: 0.07259872138375739
-      R_par: 0.024714796696484305
-      T_pwb_1s: 0.916857062248473
-      timing_exponent: 0.4027344782733371
-      atrial_timing_exponent: 0.007213414677129051
+      stressed_volume_ml: 1055.1744877211631
+      E_lv_min: 0.0723624244428467
+      R_par: 0.025483780627354458
+      T_pwb_1s: 0.9164301232128704
+      timing_exponent: 0.40918907084859124
+      atrial_timing_exponent: 0.0006547768720781898
     in_sample:
-      rms_percent: 3.426302125211797
-      max_abs_percent: 12.563412305497113
+      rms_percent: 3.3918763913747214
+      max_abs_percent: 12.327049631852427
       within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.184618112173595
-      P_sas_dias: 21.286810630845764
-      CO: 161.41632286678015
+      P_sas_syst: 41.411806551460195
+      P_sas_dias: 21.364445202069394
+      CO: 161.74428497688172
     cv:
-      rms_percent: 4.325508812307614
-      max_abs_percent: 15.57949661139566
+      rms_percent: 3.9501700765999646
+      max_abs_percent: 14.328556159659412
       within_5: 60
-      within_10: 60
+      within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.2540155552524
-          E_lv_min: 0.07591945473505769
-          R_par: 0.023807551427546148
-          T_pwb_1s: 0.9210431511880416
-          timing_exponent: 0.4173423268899016
-          atrial_timing_exponent: 0.0010873916517579664
-        evaluations: 34
+          stressed_volume_ml: 1055.5171366020732
+          E_lv_min: 0.0723378566055503
+          R_par: 0.025401128659665782
+          T_pwb_1s: 0.9182078818765335
+          timing_exponent: 0.40223524655417686
+          atrial_timing_exponent: 0.0036221226744871386
+        evaluations: 33
       '4':
         values:
-          stressed_volume_ml: 1057.3261030159742
-          E_lv_min: 0.07120442424248698
-          R_par: 0.024668780615615334
-          T_pwb_1s: 0.9115953704380951
-          timing_exponent: 0.4073766067379984
-          atrial_timing_exponent: 6.76984318438297e-07
-        evaluations: 68
+          stressed_volume_ml: 1056.3541034152793
+          E_lv_min: 0.07097170288241865
+          R_par: 0.025417525463603888
+          T_pwb_1s: 0.9118426870987941
+          timing_exponent: 0.41077604432236786
+          atrial_timing_exponent: 4.379500841533155e-05
+        evaluations: 46
       '6':
         values:
-          stressed_volume_ml: 1055.7796297962757
-          E_lv_min: 0.07249871267535514
-          R_par: 0.02513406666357078
-          T_pwb_1s: 0.9153456598775225
-          timing_exponent: 0.41382609421622596
-          atrial_timing_exponent: 0.0100540412766327
-        evaluations: 57
+          stressed_volume_ml: 1055.8617134398085
+          E_lv_min: 0.07240073019116168
+          R_par: 0.025657014600349238
+          T_pwb_1s: 0.915334094369058
+          timing_exponent: 0.4143296226249088
+          atrial_timing_exponent: 0.004143349128173197
+        evaluations: 44
       '8':
         values:
-          stressed_volume_ml: 1054.173417761838
-          E_lv_min: 0.07315397699834866
-          R_par: 0.025490337005401004
-          T_pwb_1s: 0.9175412593471727
-          timing_exponent: 0.4017112174935052
-          atrial_timing_exponent: 0.013699196684921028
-        evaluations: 44
+          stressed_volume_ml: 1053.5303116281614
+          E_lv_min: 0.07255580714470161
+          R_par: 0.025688706656466925
+          T_pwb_1s: 0.9172962763147271
+          timing_exponent: 0.40886134142767055
+          atrial_timing_exponent: 0.001920888057220727
+        evaluations: 78
     twin_of: D
   E:
     description: k fitted, k_a = 0, no exercise volume change
     n_free: 5
     values:
-      stressed_volume_ml: 1038.1153011407273
-      E_lv_min: 0.07126299792072825
-      R_par: 0.024077832645301646
-      T_pwb_1s: 0.9161243189900216
-      timing_exponent: 0.35162108475238013
+      stressed_volume_ml: 1037.6547542123417
+      E_lv_min: 0.07146385809295965
+      R_par: 0.02479961284850915
+      T_pwb_1s: 0.9159643850903313
+      timing_exponent: 0.3611838757129527
     in_sample:
-      rms_percent: 3.7618810173571444
-      max_abs_percent: 10.34055112360901
-      within_5: 53
+      rms_percent: 3.7271394745853828
+      max_abs_percent: 10.167704448839054
+      within_5: 55
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.241838548872444
-      P_sas_dias: 24.1926510057112
-      CO: 165.71548795640476
+      P_sas_syst: 43.87171292947376
+      P_sas_dias: 24.524700260353427
+      CO: 166.84039869897953
     cv:
-      rms_percent: 4.515482711101095
-      max_abs_percent: 13.988751696620561
-      within_5: 51
+      rms_percent: 4.425686625732164
+      max_abs_percent: 13.571168824744795
+      within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1030.0742812203805
-          E_lv_min: 0.07450239514896959
-          R_par: 0.024377293449222133
-          T_pwb_1s: 0.9201653806607685
-          timing_exponent: 0.4038839186647089
-        evaluations: 31
+          stressed_volume_ml: 1029.9755929722298
+          E_lv_min: 0.07434921514863219
+          R_par: 0.024563596412569322
+          T_pwb_1s: 0.9200068173903289
+          timing_exponent: 0.40503332062464686
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1038.0298781288934
-          E_lv_min: 0.07020472144635503
-          R_par: 0.024022815977720022
-          T_pwb_1s: 0.9117217953132716
-          timing_exponent: 0.35715940796429596
-        evaluations: 61
+          stressed_volume_ml: 1038.1069230533476
+          E_lv_min: 0.07034684478366679
+          R_par: 0.02409842604482223
+          T_pwb_1s: 0.9119896478757468
+          timing_exponent: 0.35631788946996407
+        evaluations: 45
       '6':
         values:
-          stressed_volume_ml: 1041.8919047412496
-          E_lv_min: 0.07198673743351475
-          R_par: 0.02321607195596366
-          T_pwb_1s: 0.9157338200689351
-          timing_exponent: 0.3560401927414794
-        evaluations: 20
+          stressed_volume_ml: 1041.587562561337
+          E_lv_min: 0.0721091242192413
+          R_par: 0.0248751135682629
+          T_pwb_1s: 0.915625119505183
+          timing_exponent: 0.362243858727321
+        evaluations: 27
       '8':
         values:
-          stressed_volume_ml: 1041.747121837602
-          E_lv_min: 0.0726401743192993
-          R_par: 0.024772573361483047
-          T_pwb_1s: 0.9173380398828334
-          timing_exponent: 0.355499951547771
-        evaluations: 58
+          stressed_volume_ml: 1041.2336441395823
+          E_lv_min: 0.07283904076196418
+          R_par: 0.025151277068492253
+          T_pwb_1s: 0.9173370110106814
+          timing_exponent: 0.38000593896539864
+        evaluations: 32
   E-mean:
     description: k fitted, k_a = 0, no exercise volume change; durations from the
       running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1038.1153011407273
-      E_lv_min: 0.07126299792072825
-      R_par: 0.024077832645301646
-      T_pwb_1s: 0.9161243189900216
-      timing_exponent: 0.35162108475238013
+      stressed_volume_ml: 1037.6547542123417
+      E_lv_min: 0.07146385809295965
+      R_par: 0.02479961284850915
+      T_pwb_1s: 0.9159643850903313
+      timing_exponent: 0.3611838757129527
     in_sample:
-      rms_percent: 3.7618810173571444
-      max_abs_percent: 10.34055112360901
-      within_5: 53
+      rms_percent: 3.7271394745853828
+      max_abs_percent: 10.167704448839054
+      within_5: 55
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.241838548872444
-      P_sas_dias: 24.1926510057112
-      CO: 165.71548795640476
+      P_sas_syst: 43.87171292947376
+      P_sas_dias: 24.524700260353427
+      CO: 166.84039869897953
     cv:
-      rms_percent: 4.515482711101095
-      max_abs_percent: 13.988751696620561
-      within_5: 51
+      rms_percent: 4.425686625732164
+      max_abs_percent: 13.571168824744795
+      within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1030.0742812203805
-          E_lv_min: 0.07450239514896959
-          R_par: 0.024377293449222133
-          T_pwb_1s: 0.9201653806607685
-          timing_exponent: 0.4038839186647089
-        evaluations: 31
+          stressed_volume_ml: 1029.9755929722298
+          E_lv_min: 0.07434921514863219
+          R_par: 0.024563596412569322
+          T_pwb_1s: 0.9200068173903289
+          timing_exponent: 0.40503332062464686
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1038.0298781288934
-          E_lv_min: 0.07020472144635503
-          R_par: 0.024022815977720022
-          T_pwb_1s: 0.9117217953132716
-          timing_exponent: 0.35715940796429596
-        evaluations: 61
+          stressed_volume_ml: 1038.1069230533476
+          E_lv_min: 0.07034684478366679
+          R_par: 0.02409842604482223
+          T_pwb_1s: 0.9119896478757468
+          timing_exponent: 0.35631788946996407
+        evaluations: 45
       '6':
         values:
-          stressed_volume_ml: 1041.8919047412496
-          E_lv_min: 0.07198673743351475
-          R_par: 0.02321607195596366
-          T_pwb_1s: 0.9157338200689351
-          timing_exponent: 0.3560401927414794
-        evaluations: 20
+          stressed_volume_ml: 1041.587562561337
+          E_lv_min: 0.0721091242192413
+          R_par: 0.0248751135682629
+          T_pwb_1s: 0.915625119505183
+          timing_exponent: 0.362243858727321
+        evaluations: 27
       '8':
         values:
-          stressed_volume_ml: 1041.747121837602
-          E_lv_min: 0.0726401743192993
-          R_par: 0.024772573361483047
-          T_pwb_1s: 0.9173380398828334
-          timing_exponent: 0.355499951547771
-        evaluations: 58
+          stressed_volume_ml: 1041.2336441395823
+          E_lv_min: 0.07283904076196418
+          R_par: 0.025151277068492253
+          T_pwb_1s: 0.9173370110106814
+          timing_exponent: 0.38000593896539864
+        evaluations: 32
     twin_of: E
   F:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET
     n_free: 6
     values:
-      stressed_volume_ml: 1056.1650051505283
-      E_lv_min: 0.07220036720916403
-      R_par: 0.025944465155890373
-      T_pwb_1s: 0.9162883096944433
-      timing_exponent: 0.40801914794507155
-      exercise_volume_ml_per_met: -5.716330125942405
+      stressed_volume_ml: 1055.3130523241048
+      E_lv_min: 0.0721894259633678
+      R_par: 0.025540966268306434
+      T_pwb_1s: 0.9163958548513188
+      timing_exponent: 0.4029464410895701
+      exercise_volume_ml_per_met: -5.380095905702332
     in_sample:
-      rms_percent: 3.3811830411995727
-      max_abs_percent: 12.097111631869373
+      rms_percent: 3.38716733445498
+      max_abs_percent: 11.975104294081095
       within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.26964714630756
-      P_sas_dias: 21.271704172080398
-      CO: 161.47622307744905
+      P_sas_syst: 41.33329121175595
+      P_sas_dias: 21.425329942615257
+      CO: 161.65730764024136
     cv:
-      rms_percent: 4.030985531030656
-      max_abs_percent: 13.909889702941047
+      rms_percent: 4.143028623494733
+      max_abs_percent: 14.026303186709278
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.060262739354
-          E_lv_min: 0.07301962724856845
-          R_par: 0.025497276151796738
-          T_pwb_1s: 0.9194769094033747
-          timing_exponent: 0.40335227573818294
-          exercise_volume_ml_per_met: -5.754144904715797
-        evaluations: 35
+          stressed_volume_ml: 1046.896133492917
+          E_lv_min: 0.07448600888840679
+          R_par: 0.02548609357322993
+          T_pwb_1s: 0.9200941348002525
+          timing_exponent: 0.40789333992538523
+          exercise_volume_ml_per_met: -3.4331615370696773
+        evaluations: 34
       '4':
         values:
-          stressed_volume_ml: 1054.2554955128762
-          E_lv_min: 0.07091495065589729
-          R_par: 0.025682322118627858
-          T_pwb_1s: 0.91209047545291
-          timing_exponent: 0.4057833993154848
-          exercise_volume_ml_per_met: -5.042653862908415
-        evaluations: 67
+          stressed_volume_ml: 1056.042086781501
+          E_lv_min: 0.07101643958626118
+          R_par: 0.025592492636851677
+          T_pwb_1s: 0.9120367926349013
+          timing_exponent: 0.41105578825555206
+          exercise_volume_ml_per_met: -5.573639639466591
+        evaluations: 95
       '6':
         values:
-          stressed_volume_ml: 1057.1697690430321
-          E_lv_min: 0.0724654279248159
-          R_par: 0.02580647686671524
-          T_pwb_1s: 0.9152968289696896
-          timing_exponent: 0.4195548749820359
-          exercise_volume_ml_per_met: -5.866565059340739
-        evaluations: 45
+          stressed_volume_ml: 1057.711964300389
+          E_lv_min: 0.07259355138501287
+          R_par: 0.025688527772383483
+          T_pwb_1s: 0.915354902855921
+          timing_exponent: 0.4195286610555366
+          exercise_volume_ml_per_met: -5.9707252786003755
+        evaluations: 31
       '8':
         values:
-          stressed_volume_ml: 1056.419509252677
-          E_lv_min: 0.07289398210122618
-          R_par: 0.025495091130200008
-          T_pwb_1s: 0.9173495956663704
-          timing_exponent: 0.4011872409231689
-          exercise_volume_ml_per_met: -5.983835167008676
-        evaluations: 31
+          stressed_volume_ml: 1054.2277568840886
+          E_lv_min: 0.0726930946009638
+          R_par: 0.025675573825437673
+          T_pwb_1s: 0.9173195001971066
+          timing_exponent: 0.38716680399725545
+          exercise_volume_ml_per_met: -5.0629702990499945
+        evaluations: 45
   F-mean:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1056.1650051505283
-      E_lv_min: 0.07220036720916403
-      R_par: 0.025944465155890373
-      T_pwb_1s: 0.9162883096944433
-      timing_exponent: 0.40801914794507155
-      exercise_volume_ml_per_met: -5.716330125942405
+      stressed_volume_ml: 1055.3130523241048
+      E_lv_min: 0.0721894259633678
+      R_par: 0.025540966268306434
+      T_pwb_1s: 0.9163958548513188
+      timing_exponent: 0.4029464410895701
+      exercise_volume_ml_per_met: -5.380095905702332
     in_sample:
-      rms_percent: 3.3811830411995727
-      max_abs_percent: 12.097111631869373
+      rms_percent: 3.38716733445498
+      max_abs_percent: 11.975104294081095
       within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.26964714630756
-      P_sas_dias: 21.271704172080398
-      CO: 161.47622307744905
+      P_sas_syst: 41.33329121175595
+      P_sas_dias: 21.425329942615257
+      CO: 161.65730764024136
     cv:
-      rms_percent: 4.030985531030656
-      max_abs_percent: 13.909889702941047
+      rms_percent: 4.143028623494733
+      max_abs_percent: 14.026303186709278
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.060262739354
-          E_lv_min: 0.07301962724856845
-          R_par: 0.025497276151796738
-          T_pwb_1s: 0.9194769094033747
-          timing_exponent: 0.40335227573818294
-          exercise_volume_ml_per_met: -5.754144904715797
-        evaluations: 35
+          stressed_volume_ml: 1046.896133492917
+          E_lv_min: 0.07448600888840679
+          R_par: 0.02548609357322993
+          T_pwb_1s: 0.9200941348002525
+          timing_exponent: 0.40789333992538523
+          exercise_volume_ml_per_met: -3.4331615370696773
+        evaluations: 34
       '4':
         values:
-          stressed_volume_ml: 1054.2554955128762
-          E_lv_min: 0.07091495065589729
-          R_par: 0.025682322118627858
-          T_pwb_1s: 0.91209047545291
-          timing_exponent: 0.4057833993154848
-          exercise_volume_ml_per_met: -5.042653862908415
-        evaluations: 67
+          stressed_volume_ml: 1056.042086781501
+          E_lv_min: 0.07101643958626118
+          R_par: 0.025592492636851677
+          T_pwb_1s: 0.9120367926349013
+          timing_exponent: 0.41105578825555206
+          exercise_volume_ml_per_met: -5.573639639466591
+        evaluations: 95
       '6':
         values:
-          stressed_volume_ml: 1057.1697690430321
-          E_lv_min: 0.0724654279248159
-          R_par: 0.02580647686671524
-          T_pwb_1s: 0.9152968289696896
-          timing_exponent: 0.4195548749820359
-          exercise_volume_ml_per_met: -5.866565059340739
-        evaluations: 45
+          stressed_volume_ml: 1057.711964300389
+          E_lv_min: 0.07259355138501287
+          R_par: 0.025688527772383483
+          T_pwb_1s: 0.915354902855921
+          timing_exponent: 0.4195286610555366
+          exercise_volume_ml_per_met: -5.9707252786003755
+        evaluations: 31
       '8':
         values:
-          stressed_volume_ml: 1056.419509252677
-          E_lv_min: 0.07289398210122618
-          R_par: 0.025495091130200008
-          T_pwb_1s: 0.9173495956663704
-          timing_exponent: 0.4011872409231689
-          exercise_volume_ml_per_met: -5.983835167008676
-        evaluations: 31
+          stressed_volume_ml: 1054.2277568840886
+          E_lv_min: 0.0726930946009638
+          R_par: 0.025675573825437673
+          T_pwb_1s: 0.9173195001971066
+          timing_exponent: 0.38716680399725545
+          exercise_volume_ml_per_met: -5.0629702990499945
+        evaluations: 45
     twin_of: F
   G:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1050.2408989568899
-      E_lv_min: 0.07297435262576536
-      R_par: 0.027488663143724917
-      T_pwb_1s: 0.9155104059216918
+      stressed_volume_ml: 1049.0679161860999
+      E_lv_min: 0.07193475394625119
+      R_par: 0.028042786673916603
+      T_pwb_1s: 0.9148856904086371
     in_sample:
-      rms_percent: 3.8384127305403104
-      max_abs_percent: 14.83048448536608
+      rms_percent: 3.8684082130533293
+      max_abs_percent: 14.606043299907967
       within_5: 56
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 46.899166351199575
-      P_sas_dias: 24.243571389141927
-      CO: 170.93722929519254
+      P_sas_syst: 46.608704899907
+      P_sas_dias: 24.013164505432115
+      CO: 170.36578772278736
     cv:
-      rms_percent: 5.197530765253705
-      max_abs_percent: 18.896020540393565
+      rms_percent: 5.22519807379978
+      max_abs_percent: 19.01618698225778
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1052.9833767047946
-          E_lv_min: 0.07862731894608689
-          R_par: 0.024312839682991416
-          T_pwb_1s: 0.9224023282318397
-        evaluations: 38
+          stressed_volume_ml: 1053.6531390633616
+          E_lv_min: 0.07889121211723271
+          R_par: 0.02417424571209823
+          T_pwb_1s: 0.9223772160379725
+        evaluations: 28
       '4':
         values:
-          stressed_volume_ml: 1050.43774160705
-          E_lv_min: 0.07119063061609303
-          R_par: 0.027726971129145215
-          T_pwb_1s: 0.9096728159777219
-        evaluations: 44
+          stressed_volume_ml: 1050.5617116165229
+          E_lv_min: 0.07118012878554307
+          R_par: 0.02773232195475271
+          T_pwb_1s: 0.9095051761541213
+        evaluations: 47
       '6':
         values:
-          stressed_volume_ml: 1051.552233188201
-          E_lv_min: 0.07280383535977021
-          R_par: 0.027703575608093778
-          T_pwb_1s: 0.9140500784426335
-        evaluations: 45
+          stressed_volume_ml: 1050.9978519062724
+          E_lv_min: 0.07253527409222571
+          R_par: 0.02781666521133782
+          T_pwb_1s: 0.9139043269786534
+        evaluations: 49
       '8':
         values:
-          stressed_volume_ml: 1051.7276793993087
-          E_lv_min: 0.07372043775077941
-          R_par: 0.02648764402272984
-          T_pwb_1s: 0.9179177780534695
-        evaluations: 40
+          stressed_volume_ml: 1052.102064589558
+          E_lv_min: 0.07394072647912724
+          R_par: 0.02616781021573166
+          T_pwb_1s: 0.9179656652067196
+        evaluations: 44
   G-mean:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state; durations
       from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1050.2408989568899
-      E_lv_min: 0.07297435262576536
-      R_par: 0.027488663143724917
-      T_pwb_1s: 0.9155104059216918
+      stressed_volume_ml: 1049.0679161860999
+      E_lv_min: 0.07193475394625119
+      R_par: 0.028042786673916603
+      T_pwb_1s: 0.9148856904086371
     in_sample:
-      rms_percent: 3.8384127305403104
-      max_abs_percent: 14.83048448536608
+      rms_percent: 3.8684082130533293
+      max_abs_percent: 14.606043299907967
       within_5: 56
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 46.899166351199575
-      P_sas_dias: 24.243571389141927
-      CO: 170.93722929519254
+      P_sas_syst: 46.608704899907
+      P_sas_dias: 24.013164505432115
+      CO: 170.36578772278736
     cv:
-      rms_percent: 5.197530765253705
-      max_abs_percent: 18.896020540393565
+      rms_percent: 5.22519807379978
+      max_abs_percent: 19.01618698225778
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1052.9833767047946
-          E_lv_min: 0.07862731894608689
-          R_par: 0.024312839682991416
-          T_pwb_1s: 0.9224023282318397
-        evaluations: 38
+          stressed_volume_ml: 1053.6531390633616
+          E_lv_min: 0.07889121211723271
+          R_par: 0.02417424571209823
+          T_pwb_1s: 0.9223772160379725
+        evaluations: 28
       '4':
         values:
-          stressed_volume_ml: 1050.43774160705
-          E_lv_min: 0.07119063061609303
-          R_par: 0.027726971129145215
-          T_pwb_1s: 0.9096728159777219
-        evaluations: 44
+          stressed_volume_ml: 1050.5617116165229
+          E_lv_min: 0.07118012878554307
+          R_par: 0.02773232195475271
+          T_pwb_1s: 0.9095051761541213
+        evaluations: 47
       '6':
         values:
-          stressed_volume_ml: 1051.552233188201
-          E_lv_min: 0.07280383535977021
-          R_par: 0.027703575608093778
-          T_pwb_1s: 0.9140500784426335
-        evaluations: 45
+          stressed_volume_ml: 1050.9978519062724
+          E_lv_min: 0.07253527409222571
+          R_par: 0.02781666521133782
+          T_pwb_1s: 0.9139043269786534
+        evaluations: 49
       '8':
         values:
-          stressed_volume_ml: 1051.7276793993087
-          E_lv_min: 0.07372043775077941
-          R_par: 0.02648764402272984
-          T_pwb_1s: 0.9179177780534695
-        evaluations: 40
+          stressed_volume_ml: 1052.102064589558
+          E_lv_min: 0.07394072647912724
+          R_par: 0.02616781021573166
+          T_pwb_1s: 0.9179656652067196
+        evaluations: 44
     twin_of: G
   H:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds
     n_free: 6
     values:
-      stressed_volume_ml: 1057.3364207759707
-      E_lv_min: 0.07384343071702155
-      R_par: 0.024491919011235853
-      T_pwb_1s: 0.9118010382176833
-      timing_exponent: 0.3898968329067871
-      atrial_timing_exponent: 0.17038437332830733
+      stressed_volume_ml: 1056.9722201446389
+      E_lv_min: 0.07362856170537822
+      R_par: 0.024633314141281573
+      T_pwb_1s: 0.9126778255773528
+      timing_exponent: 0.39556938135054076
+      atrial_timing_exponent: 0.13856573384293525
     in_sample:
-      rms_percent: 3.432530725418768
-      max_abs_percent: 14.371687569467085
+      rms_percent: 3.413884940420425
+      max_abs_percent: 14.17714833723236
       within_5: 61
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.303055052803096
-      P_sas_dias: 22.39252916666834
-      CO: 164.00687469269343
+      P_sas_syst: 42.29235446162003
+      P_sas_dias: 22.28957419396118
+      CO: 163.85699318090917
     cv:
-      rms_percent: 4.941971314111508
-      max_abs_percent: 17.354694557313067
+      rms_percent: 4.7683410388267315
+      max_abs_percent: 14.999861874466024
       within_5: 55
       within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.1138523113602
-          E_lv_min: 0.07671529260537023
-          R_par: 0.0235584404503445
-          T_pwb_1s: 0.9219099784881167
-          timing_exponent: 0.4270047878605703
-          atrial_timing_exponent: 0.0003464726785961469
-        evaluations: 41
+          stressed_volume_ml: 1057.2121343655292
+          E_lv_min: 0.07553049016190534
+          R_par: 0.02390479160939759
+          T_pwb_1s: 0.9207628008508355
+          timing_exponent: 0.4168304274136649
+          atrial_timing_exponent: 0.001242676853230711
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1056.0788299849503
-          E_lv_min: 0.07114283490280998
-          R_par: 0.025567464032608758
-          T_pwb_1s: 0.9122040014692256
-          timing_exponent: 0.41162885466093696
-          atrial_timing_exponent: 0.005426317445133897
-        evaluations: 98
+          stressed_volume_ml: 1055.9964926435964
+          E_lv_min: 0.07098540785168041
+          R_par: 0.025517974810921606
+          T_pwb_1s: 0.9120840391467572
+          timing_exponent: 0.4121769405718233
+          atrial_timing_exponent: 0.0007097165186469329
+        evaluations: 125
       '6':
         values:
-          stressed_volume_ml: 1055.7978831712235
-          E_lv_min: 0.07252542620891203
-          R_par: 0.025519073657442246
-          T_pwb_1s: 0.9148686065984649
-          timing_exponent: 0.41465482834497386
-          atrial_timing_exponent: 0.017077336589397814
-        evaluations: 92
+          stressed_volume_ml: 1055.7763911512764
+          E_lv_min: 0.07249170250785686
+          R_par: 0.025653170607549677
+          T_pwb_1s: 0.9149126514289189
+          timing_exponent: 0.4155016825891109
+          atrial_timing_exponent: 0.01518853702141283
+        evaluations: 73
       '8':
         values:
-          stressed_volume_ml: 1055.4374889044968
-          E_lv_min: 0.07612862282122748
-          R_par: 0.02424336966315728
-          T_pwb_1s: 0.9056178738004705
-          timing_exponent: 0.47705198869653037
-          atrial_timing_exponent: 0.4037030960492809
-        evaluations: 57
+          stressed_volume_ml: 1055.5987889776122
+          E_lv_min: 0.07596400215110316
+          R_par: 0.024172565474166994
+          T_pwb_1s: 0.9059540981167189
+          timing_exponent: 0.4653998029160626
+          atrial_timing_exponent: 0.3940937692889857
+        evaluations: 51
   H-mean:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1057.3364207759707
-      E_lv_min: 0.07384343071702155
-      R_par: 0.024491919011235853
-      T_pwb_1s: 0.9118010382176833
-      timing_exponent: 0.3898968329067871
-      atrial_timing_exponent: 0.17038437332830733
+      stressed_volume_ml: 1056.9722201446389
+      E_lv_min: 0.07362856170537822
+      R_par: 0.024633314141281573
+      T_pwb_1s: 0.9126778255773528
+      timing_exponent: 0.39556938135054076
+      atrial_timing_exponent: 0.13856573384293525
     in_sample:
-      rms_percent: 3.432530725418768
-      max_abs_percent: 14.371687569467085
+      rms_percent: 3.413884940420425
+      max_abs_percent: 14.17714833723236
       within_5: 61
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.303055052803096
-      P_sas_dias: 22.39252916666834
-      CO: 164.00687469269343
+      P_sas_syst: 42.29235446162003
+      P_sas_dias: 22.28957419396118
+      CO: 163.85699318090917
     cv:
-      rms_percent: 4.941971314111508
-      max_abs_percent: 17.354694557313067
+      rms_percent: 4.7683410388267315
+      max_abs_percent: 14.999861874466024
       within_5: 55
       within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.1138523113602
-          E_lv_min: 0.07671529260537023
-          R_par: 0.0235584404503445
-          T_pwb_1s: 0.9219099784881167
-          timing_exponent: 0.4270047878605703
-          atrial_timing_exponent: 0.0003464726785961469
-        evaluations: 41
+          stressed_volume_ml: 1057.2121343655292
+          E_lv_min: 0.07553049016190534
+          R_par: 0.02390479160939759
+          T_pwb_1s: 0.9207628008508355
+          timing_exponent: 0.4168304274136649
+          atrial_timing_exponent: 0.001242676853230711
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1056.0788299849503
-          E_lv_min: 0.07114283490280998
-          R_par: 0.025567464032608758
-          T_pwb_1s: 0.9122040014692256
-          timing_exponent: 0.41162885466093696
-          atrial_timing_exponent: 0.005426317445133897
-        evaluations: 98
+          stressed_volume_ml: 1055.9964926435964
+          E_lv_min: 0.07098540785168041
+          R_par: 0.025517974810921606
+          T_pwb_1s: 0.9120840391467572
+          timing_exponent: 0.4121769405718233
+          atrial_timing_exponent: 0.0007097165186469329
+        evaluations: 125
       '6':
         values:
-          stressed_volume_ml: 1055.7978831712235
-          E_lv_min: 0.07252542620891203
-          R_par: 0.025519073657442246
-          T_pwb_1s: 0.9148686065984649
-          timing_exponent: 0.41465482834497386
-          atrial_timing_exponent: 0.017077336589397814
-        evaluations: 92
+          stressed_volume_ml: 1055.7763911512764
+          E_lv_min: 0.07249170250785686
+          R_par: 0.025653170607549677
+          T_pwb_1s: 0.9149126514289189
+          timing_exponent: 0.4155016825891109
+          atrial_timing_exponent: 0.01518853702141283
+        evaluations: 73
       '8':
         values:
-          stressed_volume_ml: 1055.4374889044968
-          E_lv_min: 0.07612862282122748
-          R_par: 0.02424336966315728
-          T_pwb_1s: 0.9056178738004705
-          timing_exponent: 0.47705198869653037
-          atrial_timing_exponent: 0.4037030960492809
-        evaluations: 57
+          stressed_volume_ml: 1055.5987889776122
+          E_lv_min: 0.07596400215110316
+          R_par: 0.024172565474166994
+          T_pwb_1s: 0.9059540981167189
+          timing_exponent: 0.4653998029160626
+          atrial_timing_exponent: 0.3940937692889857
+        evaluations: 51
     twin_of: H
   I:
     description: C + the mitral flow coefficient CQ_mi fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1056.1830305311598
-      E_lv_min: 0.07406494552091218
-      R_par: 0.023203799307372545
-      T_pwb_1s: 0.9162982879583634
-      timing_exponent: 0.554698500075789
-      CQ_mi: 266.9150146279697
+      stressed_volume_ml: 1055.8461262914238
+      E_lv_min: 0.07388142445774619
+      R_par: 0.023461270049536683
+      T_pwb_1s: 0.9163007733822273
+      timing_exponent: 0.5529567766358324
+      CQ_mi: 267.1441227891279
     in_sample:
-      rms_percent: 2.4570898081811627
-      max_abs_percent: 5.442823970961519
+      rms_percent: 2.4597326900976966
+      max_abs_percent: 5.405305633420776
       within_5: 60
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.99769414574113
-      P_sas_dias: 19.084972584741557
-      CO: 160.89242654244606
+      P_sas_syst: 41.90575752930621
+      P_sas_dias: 19.037763539230077
+      CO: 160.75435330290077
     cv:
-      rms_percent: 2.919891282340517
-      max_abs_percent: 10.811811637703428
+      rms_percent: 2.905261892647189
+      max_abs_percent: 10.818362751756617
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.088850486096
-          E_lv_min: 0.0750366994553478
-          R_par: 0.022756022425170472
-          T_pwb_1s: 0.9183984809909004
-          timing_exponent: 0.5514903853205764
-          CQ_mi: 270.1835637975673
-        evaluations: 50
+          stressed_volume_ml: 1055.6947433024827
+          E_lv_min: 0.07470994480807787
+          R_par: 0.023074688973703832
+          T_pwb_1s: 0.918176297169582
+          timing_exponent: 0.552902077831554
+          CQ_mi: 269.3691986327106
+        evaluations: 63
       '4':
         values:
-          stressed_volume_ml: 1056.608937898711
-          E_lv_min: 0.07317347725370453
-          R_par: 0.022763482921302904
-          T_pwb_1s: 0.9137527737077848
-          timing_exponent: 0.5481440851336125
-          CQ_mi: 274.0264273503465
-        evaluations: 65
+          stressed_volume_ml: 1056.6261893185538
+          E_lv_min: 0.07312535408641398
+          R_par: 0.02286100827198997
+          T_pwb_1s: 0.9137595718087054
+          timing_exponent: 0.5457636948589727
+          CQ_mi: 275.25971011172464
+        evaluations: 79
       '6':
         values:
-          stressed_volume_ml: 1056.609972879426
-          E_lv_min: 0.07409156360051686
-          R_par: 0.02319784512123642
-          T_pwb_1s: 0.9161763143001906
-          timing_exponent: 0.5546624381453261
-          CQ_mi: 266.88015459847026
-        evaluations: 39
+          stressed_volume_ml: 1056.2289367451835
+          E_lv_min: 0.07410388526476812
+          R_par: 0.023497133634365397
+          T_pwb_1s: 0.9160452818163394
+          timing_exponent: 0.5659139752040033
+          CQ_mi: 265.5547302537486
+        evaluations: 52
       '8':
         values:
-          stressed_volume_ml: 1055.1266098429103
-          E_lv_min: 0.07388518603954462
-          R_par: 0.023462768568433462
-          T_pwb_1s: 0.9161524968228446
-          timing_exponent: 0.5500497411884205
-          CQ_mi: 262.4603297363878
-        evaluations: 84
+          stressed_volume_ml: 1055.0751487888597
+          E_lv_min: 0.07388036677924201
+          R_par: 0.023647067284980894
+          T_pwb_1s: 0.9162257181107051
+          timing_exponent: 0.5475313302301124
+          CQ_mi: 264.55296256926243
+        evaluations: 49
   I-mean:
     description: C + the mitral flow coefficient CQ_mi fitted; durations from the
       running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1056.1830305311598
-      E_lv_min: 0.07406494552091218
-      R_par: 0.023203799307372545
-      T_pwb_1s: 0.9162982879583634
-      timing_exponent: 0.554698500075789
-      CQ_mi: 266.9150146279697
+      stressed_volume_ml: 1055.8461262914238
+      E_lv_min: 0.07388142445774619
+      R_par: 0.023461270049536683
+      T_pwb_1s: 0.9163007733822273
+      timing_exponent: 0.5529567766358324
+      CQ_mi: 267.1441227891279
     in_sample:
-      rms_percent: 2.4570898081811627
-      max_abs_percent: 5.442823970961519
+      rms_percent: 2.4597326900976966
+      max_abs_percent: 5.405305633420776
       within_5: 60
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.99769414574113
-      P_sas_dias: 19.084972584741557
-      CO: 160.89242654244606
+      P_sas_syst: 41.90575752930621
+      P_sas_dias: 19.037763539230077
+      CO: 160.75435330290077
     cv:
-      rms_percent: 2.919891282340517
-      max_abs_percent: 10.811811637703428
+      rms_percent: 2.905261892647189
+      max_abs_percent: 10.818362751756617
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.088850486096
-          E_lv_min: 0.0750366994553478
-          R_par: 0.022756022425170472
-          T_pwb_1s: 0.9183984809909004
-          timing_exponent: 0.5514903853205764
-          CQ_mi: 270.1835637975673
-        evaluations: 50
+          stressed_volume_ml: 1055.6947433024827
+          E_lv_min: 0.07470994480807787
+          R_par: 0.023074688973703832
+          T_pwb_1s: 0.918176297169582
+          timing_exponent: 0.552902077831554
+          CQ_mi: 269.3691986327106
+        evaluations: 63
       '4':
         values:
-          stressed_volume_ml: 1056.608937898711
-          E_lv_min: 0.07317347725370453
-          R_par: 0.022763482921302904
-          T_pwb_1s: 0.9137527737077848
-          timing_exponent: 0.5481440851336125
-          CQ_mi: 274.0264273503465
-        evaluations: 65
+          stressed_volume_ml: 1056.6261893185538
+          E_lv_min: 0.07312535408641398
+          R_par: 0.02286100827198997
+          T_pwb_1s: 0.9137595718087054
+          timing_exponent: 0.5457636948589727
+          CQ_mi: 275.25971011172464
+        evaluations: 79
       '6':
         values:
-          stressed_volume_ml: 1056.609972879426
-          E_lv_min: 0.07409156360051686
-          R_par: 0.02319784512123642
-          T_pwb_1s: 0.9161763143001906
-          timing_exponent: 0.5546624381453261
-          CQ_mi: 266.88015459847026
-        evaluations: 39
+          stressed_volume_ml: 1056.2289367451835
+          E_lv_min: 0.07410388526476812
+          R_par: 0.023497133634365397
+          T_pwb_1s: 0.9160452818163394
+          timing_exponent: 0.5659139752040033
+          CQ_mi: 265.5547302537486
+        evaluations: 52
       '8':
         values:
-          stressed_volume_ml: 1055.1266098429103
-          E_lv_min: 0.07388518603954462
-          R_par: 0.023462768568433462
-          T_pwb_1s: 0.9161524968228446
-          timing_exponent: 0.5500497411884205
-          CQ_mi: 262.4603297363878
-        evaluations: 84
+          stressed_volume_ml: 1055.0751487888597
+          E_lv_min: 0.07388036677924201
+          R_par: 0.023647067284980894
+          T_pwb_1s: 0.9162257181107051
+          timing_exponent: 0.5475313302301124
+          CQ_mi: 264.55296256926243
+        evaluations: 49
     twin_of: I
   J:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1051.5227266716547
-      E_lv_min: 0.07029409518391018
-      R_par: 0.02663291444211115
-      T_pwb_1s: 0.9019094752923422
-      timing_exponent: 0.4701956860485793
-      K_f_mi: 95.39958403622566
+      stressed_volume_ml: 1051.532465955301
+      E_lv_min: 0.0703226889178796
+      R_par: 0.02673262823424677
+      T_pwb_1s: 0.901747485484922
+      timing_exponent: 0.4724309222798965
+      K_f_mi: 95.705436800021
     in_sample:
-      rms_percent: 1.8094234733402133
-      max_abs_percent: 4.477979708021129
+      rms_percent: 1.8027604396823629
+      max_abs_percent: 4.495189167215097
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.1102586669043
-      P_sas_dias: 21.83224528863321
-      CO: 163.71432221226007
+      P_sas_syst: 43.217320839734995
+      P_sas_dias: 21.884440843653774
+      CO: 163.88117223533598
     cv:
-      rms_percent: 2.0352037085784795
-      max_abs_percent: 5.2160514094478305
+      rms_percent: 2.0618204108314098
+      max_abs_percent: 5.294718616145255
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.2515688826452
-          E_lv_min: 0.07120284606481163
-          R_par: 0.02659087333584966
-          T_pwb_1s: 0.9024559421215574
-          timing_exponent: 0.49905742062580305
-          K_f_mi: 99.30394585172333
-        evaluations: 49
+          stressed_volume_ml: 1049.3371902608546
+          E_lv_min: 0.07127695810852414
+          R_par: 0.026483201215193094
+          T_pwb_1s: 0.9026221535134646
+          timing_exponent: 0.49917613874777095
+          K_f_mi: 99.23076274769942
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.3048601972298
-          E_lv_min: 0.07045838372595176
-          R_par: 0.026127709458746755
-          T_pwb_1s: 0.9021886342447762
-          timing_exponent: 0.46624084380930586
-          K_f_mi: 92.37322671500638
-        evaluations: 28
+          stressed_volume_ml: 1052.3384589406023
+          E_lv_min: 0.07045654252103044
+          R_par: 0.02620532710240477
+          T_pwb_1s: 0.9022271921792939
+          timing_exponent: 0.46573276980184525
+          K_f_mi: 91.9827652580338
+        evaluations: 46
       '6':
         values:
-          stressed_volume_ml: 1052.2484161931193
-          E_lv_min: 0.07002681367192065
-          R_par: 0.02686088945137192
-          T_pwb_1s: 0.899969486962563
-          timing_exponent: 0.4672505695654041
-          K_f_mi: 98.65493446997245
-        evaluations: 27
+          stressed_volume_ml: 1052.3127384878667
+          E_lv_min: 0.07003438906538842
+          R_par: 0.0268089165324614
+          T_pwb_1s: 0.899955071956647
+          timing_exponent: 0.4673505061626686
+          K_f_mi: 98.60355144729121
+        evaluations: 58
       '8':
         values:
-          stressed_volume_ml: 1051.5476069250146
-          E_lv_min: 0.07061593203207298
-          R_par: 0.027080653983628206
-          T_pwb_1s: 0.9015572729409509
-          timing_exponent: 0.5119681991999687
-          K_f_mi: 97.09471359375789
-        evaluations: 70
+          stressed_volume_ml: 1051.4837364218079
+          E_lv_min: 0.07066009558819632
+          R_par: 0.027126082841887392
+          T_pwb_1s: 0.9014760188606956
+          timing_exponent: 0.5172228701337134
+          K_f_mi: 97.30755570506247
+        evaluations: 35
   J-mean:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1051.5227266716547
-      E_lv_min: 0.07029409518391018
-      R_par: 0.02663291444211115
-      T_pwb_1s: 0.9019094752923422
-      timing_exponent: 0.4701956860485793
-      K_f_mi: 95.39958403622566
+      stressed_volume_ml: 1051.532465955301
+      E_lv_min: 0.0703226889178796
+      R_par: 0.02673262823424677
+      T_pwb_1s: 0.901747485484922
+      timing_exponent: 0.4724309222798965
+      K_f_mi: 95.705436800021
     in_sample:
-      rms_percent: 1.8094234733402133
-      max_abs_percent: 4.477979708021129
+      rms_percent: 1.8027604396823629
+      max_abs_percent: 4.495189167215097
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.1102586669043
-      P_sas_dias: 21.83224528863321
-      CO: 163.71432221226007
+      P_sas_syst: 43.217320839734995
+      P_sas_dias: 21.884440843653774
+      CO: 163.88117223533598
     cv:
-      rms_percent: 2.0352037085784795
-      max_abs_percent: 5.2160514094478305
+      rms_percent: 2.0618204108314098
+      max_abs_percent: 5.294718616145255
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.2515688826452
-          E_lv_min: 0.07120284606481163
-          R_par: 0.02659087333584966
-          T_pwb_1s: 0.9024559421215574
-          timing_exponent: 0.49905742062580305
-          K_f_mi: 99.30394585172333
-        evaluations: 49
+          stressed_volume_ml: 1049.3371902608546
+          E_lv_min: 0.07127695810852414
+          R_par: 0.026483201215193094
+          T_pwb_1s: 0.9026221535134646
+          timing_exponent: 0.49917613874777095
+          K_f_mi: 99.23076274769942
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.3048601972298
-          E_lv_min: 0.07045838372595176
-          R_par: 0.026127709458746755
-          T_pwb_1s: 0.9021886342447762
-          timing_exponent: 0.46624084380930586
-          K_f_mi: 92.37322671500638
-        evaluations: 28
+          stressed_volume_ml: 1052.3384589406023
+          E_lv_min: 0.07045654252103044
+          R_par: 0.02620532710240477
+          T_pwb_1s: 0.9022271921792939
+          timing_exponent: 0.46573276980184525
+          K_f_mi: 91.9827652580338
+        evaluations: 46
       '6':
         values:
-          stressed_volume_ml: 1052.2484161931193
-          E_lv_min: 0.07002681367192065
-          R_par: 0.02686088945137192
-          T_pwb_1s: 0.899969486962563
-          timing_exponent: 0.4672505695654041
-          K_f_mi: 98.65493446997245
-        evaluations: 27
+          stressed_volume_ml: 1052.3127384878667
+          E_lv_min: 0.07003438906538842
+          R_par: 0.0268089165324614
+          T_pwb_1s: 0.899955071956647
+          timing_exponent: 0.4673505061626686
+          K_f_mi: 98.60355144729121
+        evaluations: 58
       '8':
         values:
-          stressed_volume_ml: 1051.5476069250146
-          E_lv_min: 0.07061593203207298
-          R_par: 0.027080653983628206
-          T_pwb_1s: 0.9015572729409509
-          timing_exponent: 0.5119681991999687
-          K_f_mi: 97.09471359375789
-        evaluations: 70
+          stressed_volume_ml: 1051.4837364218079
+          E_lv_min: 0.07066009558819632
+          R_par: 0.027126082841887392
+          T_pwb_1s: 0.9014760188606956
+          timing_exponent: 0.5172228701337134
+          K_f_mi: 97.30755570506247
+        evaluations: 35
     twin_of: J
   K:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1051.0514947841355
-      E_lv_min: 0.07041965624492653
-      R_par: 0.026498289351943812
-      T_pwb_1s: 0.9051701050809607
-      timing_exponent: 0.4619011498227544
-      K_p_mi: 4116.467454779559
+      stressed_volume_ml: 1050.865768497937
+      E_lv_min: 0.07041276646217726
+      R_par: 0.026634950120997612
+      T_pwb_1s: 0.9048758700048507
+      timing_exponent: 0.46556352793473577
+      K_p_mi: 4095.5076257154387
     in_sample:
-      rms_percent: 1.8797101736613053
-      max_abs_percent: 4.269377871762403
+      rms_percent: 1.8720729886229246
+      max_abs_percent: 4.316260198402455
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.909502478630145
-      P_sas_dias: 21.762656856719765
-      CO: 163.5671997483077
+      P_sas_syst: 43.10585996893399
+      P_sas_dias: 21.87434178502898
+      CO: 163.879081471101
     cv:
-      rms_percent: 2.3024223340801733
-      max_abs_percent: 6.9021128954336985
+      rms_percent: 2.3184093862709365
+      max_abs_percent: 6.985107379658806
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.0425712188098
-          E_lv_min: 0.0721845145257888
-          R_par: 0.026118713278123196
-          T_pwb_1s: 0.9067205553868274
-          timing_exponent: 0.49780796687990986
-          K_p_mi: 3972.543744001275
-        evaluations: 50
+          stressed_volume_ml: 1049.0776995266579
+          E_lv_min: 0.0721978597561724
+          R_par: 0.02606789457189037
+          T_pwb_1s: 0.9067566942103117
+          timing_exponent: 0.4975699230918914
+          K_p_mi: 3972.7716698135123
+        evaluations: 56
       '4':
         values:
-          stressed_volume_ml: 1052.1511241621508
-          E_lv_min: 0.07057703609672132
-          R_par: 0.025995923117505294
-          T_pwb_1s: 0.9046739556091404
-          timing_exponent: 0.45864644898392287
-          K_p_mi: 4247.982033795059
-        evaluations: 25
+          stressed_volume_ml: 1052.1176625095572
+          E_lv_min: 0.07058817418493736
+          R_par: 0.02604640696522476
+          T_pwb_1s: 0.904572130192963
+          timing_exponent: 0.4600971848533088
+          K_p_mi: 4231.701213517672
+        evaluations: 29
       '6':
         values:
-          stressed_volume_ml: 1051.453834946558
-          E_lv_min: 0.07011126078152542
-          R_par: 0.026575873946562897
-          T_pwb_1s: 0.9047147670443387
-          timing_exponent: 0.45769788848349874
-          K_p_mi: 4081.6485929222367
-        evaluations: 78
+          stressed_volume_ml: 1051.4363561524738
+          E_lv_min: 0.07009769882008396
+          R_par: 0.026641328761779555
+          T_pwb_1s: 0.9044817873947395
+          timing_exponent: 0.45837689546217525
+          K_p_mi: 4063.730178799154
+        evaluations: 36
       '8':
         values:
-          stressed_volume_ml: 1051.0337476212487
-          E_lv_min: 0.07058032038380417
-          R_par: 0.027396687658272093
-          T_pwb_1s: 0.9032506181572069
-          timing_exponent: 0.5090333706786526
-          K_p_mi: 3972.6483963246774
-        evaluations: 59
+          stressed_volume_ml: 1051.1621802397678
+          E_lv_min: 0.07064031461224766
+          R_par: 0.027106141895541978
+          T_pwb_1s: 0.9028928176967717
+          timing_exponent: 0.5138187491968095
+          K_p_mi: 3942.7168194295377
+        evaluations: 57
   K-mean:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed); durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1051.0514947841355
-      E_lv_min: 0.07041965624492653
-      R_par: 0.026498289351943812
-      T_pwb_1s: 0.9051701050809607
-      timing_exponent: 0.4619011498227544
-      K_p_mi: 4116.467454779559
+      stressed_volume_ml: 1050.865768497937
+      E_lv_min: 0.07041276646217726
+      R_par: 0.026634950120997612
+      T_pwb_1s: 0.9048758700048507
+      timing_exponent: 0.46556352793473577
+      K_p_mi: 4095.5076257154387
     in_sample:
-      rms_percent: 1.8797101736613053
-      max_abs_percent: 4.269377871762403
+      rms_percent: 1.8720729886229246
+      max_abs_percent: 4.316260198402455
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.909502478630145
-      P_sas_dias: 21.762656856719765
-      CO: 163.5671997483077
+      P_sas_syst: 43.10585996893399
+      P_sas_dias: 21.87434178502898
+      CO: 163.879081471101
     cv:
-      rms_percent: 2.3024223340801733
-      max_abs_percent: 6.9021128954336985
+      rms_percent: 2.3184093862709365
+      max_abs_percent: 6.985107379658806
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.0425712188098
-          E_lv_min: 0.0721845145257888
-          R_par: 0.026118713278123196
-          T_pwb_1s: 0.9067205553868274
-          timing_exponent: 0.49780796687990986
-          K_p_mi: 3972.543744001275
-        evaluations: 50
+          stressed_volume_ml: 1049.0776995266579
+          E_lv_min: 0.0721978597561724
+          R_par: 0.02606789457189037
+          T_pwb_1s: 0.9067566942103117
+          timing_exponent: 0.4975699230918914
+          K_p_mi: 3972.7716698135123
+        evaluations: 56
       '4':
         values:
-          stressed_volume_ml: 1052.1511241621508
-          E_lv_min: 0.07057703609672132
-          R_par: 0.025995923117505294
-          T_pwb_1s: 0.9046739556091404
-          timing_exponent: 0.45864644898392287
-          K_p_mi: 4247.982033795059
-        evaluations: 25
+          stressed_volume_ml: 1052.1176625095572
+          E_lv_min: 0.07058817418493736
+          R_par: 0.02604640696522476
+          T_pwb_1s: 0.904572130192963
+          timing_exponent: 0.4600971848533088
+          K_p_mi: 4231.701213517672
+        evaluations: 29
       '6':
         values:
-          stressed_volume_ml: 1051.453834946558
-          E_lv_min: 0.07011126078152542
-          R_par: 0.026575873946562897
-          T_pwb_1s: 0.9047147670443387
-          timing_exponent: 0.45769788848349874
-          K_p_mi: 4081.6485929222367
-        evaluations: 78
+          stressed_volume_ml: 1051.4363561524738
+          E_lv_min: 0.07009769882008396
+          R_par: 0.026641328761779555
+          T_pwb_1s: 0.9044817873947395
+          timing_exponent: 0.45837689546217525
+          K_p_mi: 4063.730178799154
+        evaluations: 36
       '8':
         values:
-          stressed_volume_ml: 1051.0337476212487
-          E_lv_min: 0.07058032038380417
-          R_par: 0.027396687658272093
-          T_pwb_1s: 0.9032506181572069
-          timing_exponent: 0.5090333706786526
-          K_p_mi: 3972.6483963246774
-        evaluations: 59
+          stressed_volume_ml: 1051.1621802397678
+          E_lv_min: 0.07064031461224766
+          R_par: 0.027106141895541978
+          T_pwb_1s: 0.9028928176967717
+          timing_exponent: 0.5138187491968095
+          K_p_mi: 3942.7168194295377
+        evaluations: 57
     twin_of: K
   L:
     description: C + the ventricular relaxation duration T_vrp_1s fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1051.655465093734
-      E_lv_min: 0.07166899734094102
-      R_par: 0.025076582206061033
-      T_pwb_1s: 0.9135658519072383
-      timing_exponent: 0.5994427416859204
-      T_vrp_1s: 0.2265190878625129
+      stressed_volume_ml: 1051.6494185420938
+      E_lv_min: 0.07169620021959021
+      R_par: 0.024961940276135425
+      T_pwb_1s: 0.9135965049011481
+      timing_exponent: 0.5987885162168086
+      T_vrp_1s: 0.22614893840721637
     in_sample:
-      rms_percent: 2.570901813904574
-      max_abs_percent: 8.5845768631172
+      rms_percent: 2.5679395454283958
+      max_abs_percent: 8.536380277774125
       within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.09545153841019
-      P_sas_dias: 20.575108698610013
-      CO: 163.35200931570574
+      P_sas_syst: 44.09541146873881
+      P_sas_dias: 20.586659937685937
+      CO: 163.35582195227167
     cv:
-      rms_percent: 3.117645619789657
-      max_abs_percent: 9.995763289178772
+      rms_percent: 3.1177901796571486
+      max_abs_percent: 9.966940201079243
       within_5: 59
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.7405575863313
-          E_lv_min: 0.0724054022017818
-          R_par: 0.024737961977816726
-          T_pwb_1s: 0.9140071198020547
-          timing_exponent: 0.6731404046020242
-          T_vrp_1s: 0.24998790827140993
-        evaluations: 49
+          stressed_volume_ml: 1047.7201918801313
+          E_lv_min: 0.07243290748149173
+          R_par: 0.024862403501190962
+          T_pwb_1s: 0.9140819925532835
+          timing_exponent: 0.673146745861717
+          T_vrp_1s: 0.24999999622460367
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1052.7873817397704
-          E_lv_min: 0.07128195121566068
-          R_par: 0.024946457126318388
-          T_pwb_1s: 0.9112850614403943
-          timing_exponent: 0.5772289024419245
-          T_vrp_1s: 0.21693771707133322
-        evaluations: 37
+          stressed_volume_ml: 1052.9418366701075
+          E_lv_min: 0.07145621089789732
+          R_par: 0.024786953900661022
+          T_pwb_1s: 0.9112210736501645
+          timing_exponent: 0.583121690442326
+          T_vrp_1s: 0.2192126449611704
+        evaluations: 57
       '6':
         values:
-          stressed_volume_ml: 1053.0620856954151
-          E_lv_min: 0.07204119481518118
-          R_par: 0.025448689991478927
-          T_pwb_1s: 0.9139298692435955
-          timing_exponent: 0.5592974252321625
-          T_vrp_1s: 0.20753933398461336
-        evaluations: 60
+          stressed_volume_ml: 1053.1847252337652
+          E_lv_min: 0.0720547773768335
+          R_par: 0.025051899442537134
+          T_pwb_1s: 0.9139823308828305
+          timing_exponent: 0.5630329175571471
+          T_vrp_1s: 0.21078859425425434
+        evaluations: 72
       '8':
         values:
-          stressed_volume_ml: 1051.1182374360544
-          E_lv_min: 0.07250527646743037
-          R_par: 0.025538511729440643
-          T_pwb_1s: 0.9150406113946683
-          timing_exponent: 0.6232996847594556
-          T_vrp_1s: 0.22038807428401963
-        evaluations: 51
+          stressed_volume_ml: 1051.0160232353094
+          E_lv_min: 0.0725941404426367
+          R_par: 0.02538366459718751
+          T_pwb_1s: 0.9149172812770252
+          timing_exponent: 0.6404125229604949
+          T_vrp_1s: 0.22477538890858756
+        evaluations: 62
   L-mean:
     description: C + the ventricular relaxation duration T_vrp_1s fitted; durations
       from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1051.655465093734
-      E_lv_min: 0.07166899734094102
-      R_par: 0.025076582206061033
-      T_pwb_1s: 0.9135658519072383
-      timing_exponent: 0.5994427416859204
-      T_vrp_1s: 0.2265190878625129
+      stressed_volume_ml: 1051.6494185420938
+      E_lv_min: 0.07169620021959021
+      R_par: 0.024961940276135425
+      T_pwb_1s: 0.9135965049011481
+      timing_exponent: 0.5987885162168086
+      T_vrp_1s: 0.22614893840721637
     in_sample:
-      rms_percent: 2.570901813904574
-      max_abs_percent: 8.5845768631172
+      rms_percent: 2.5679395454283958
+      max_abs_percent: 8.536380277774125
       within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.09545153841019
-      P_sas_dias: 20.575108698610013
-      CO: 163.35200931570574
+      P_sas_syst: 44.09541146873881
+      P_sas_dias: 20.586659937685937
+      CO: 163.35582195227167
     cv:
-      rms_percent: 3.117645619789657
-      max_abs_percent: 9.995763289178772
+      rms_percent: 3.1177901796571486
+      max_abs_percent: 9.966940201079243
       within_5: 59
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.7405575863313
-          E_lv_min: 0.0724054022017818
-          R_par: 0.024737961977816726
-          T_pwb_1s: 0.9140071198020547
-          timing_exponent: 0.6731404046020242
-          T_vrp_1s: 0.24998790827140993
-        evaluations: 49
+          stressed_volume_ml: 1047.7201918801313
+          E_lv_min: 0.07243290748149173
+          R_par: 0.024862403501190962
+          T_pwb_1s: 0.9140819925532835
+          timing_exponent: 0.673146745861717
+          T_vrp_1s: 0.24999999622460367
+        evaluations: 50
       '4':
         values:
-          stressed_volume_ml: 1052.7873817397704
-          E_lv_min: 0.07128195121566068
-          R_par: 0.024946457126318388
-          T_pwb_1s: 0.9112850614403943
-          timing_exponent: 0.5772289024419245
-          T_vrp_1s: 0.21693771707133322
-        evaluations: 37
+          stressed_volume_ml: 1052.9418366701075
+          E_lv_min: 0.07145621089789732
+          R_par: 0.024786953900661022
+          T_pwb_1s: 0.9112210736501645
+          timing_exponent: 0.583121690442326
+          T_vrp_1s: 0.2192126449611704
+        evaluations: 57
       '6':
         values:
-          stressed_volume_ml: 1053.0620856954151
-          E_lv_min: 0.07204119481518118
-          R_par: 0.025448689991478927
-          T_pwb_1s: 0.9139298692435955
-          timing_exponent: 0.5592974252321625
-          T_vrp_1s: 0.20753933398461336
-        evaluations: 60
+          stressed_volume_ml: 1053.1847252337652
+          E_lv_min: 0.0720547773768335
+          R_par: 0.025051899442537134
+          T_pwb_1s: 0.9139823308828305
+          timing_exponent: 0.5630329175571471
+          T_vrp_1s: 0.21078859425425434
+        evaluations: 72
       '8':
         values:
-          stressed_volume_ml: 1051.1182374360544
-          E_lv_min: 0.07250527646743037
-          R_par: 0.025538511729440643
-          T_pwb_1s: 0.9150406113946683
-          timing_exponent: 0.6232996847594556
-          T_vrp_1s: 0.22038807428401963
-        evaluations: 51
+          stressed_volume_ml: 1051.0160232353094
+          E_lv_min: 0.0725941404426367
+          R_par: 0.02538366459718751
+          T_pwb_1s: 0.9149172812770252
+          timing_exponent: 0.6404125229604949
+          T_vrp_1s: 0.22477538890858756
+        evaluations: 62
     twin_of: L
   M:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C)
     n_free: 6
     values:
-      stressed_volume_ml: 1058.686471314176
-      E_lv_min: 0.07275419422051353
-      R_par: 0.025207888727404766
-      T_pwb_1s: 0.8642187646941245
-      timing_exponent: 0.47646969520395815
-      T_pww_1s: 0.1482248228547016
+      stressed_volume_ml: 1058.6280115655788
+      E_lv_min: 0.07273307183177097
+      R_par: 0.02517823061054498
+      T_pwb_1s: 0.8633015543761117
+      timing_exponent: 0.4785151636673886
+      T_pww_1s: 0.14937335284652514
     in_sample:
-      rms_percent: 2.1771047285871377
-      max_abs_percent: 5.986682615241157
+      rms_percent: 2.167877874810101
+      max_abs_percent: 5.89074067814479
       within_5: 62
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.423133878865315
-      P_sas_dias: 22.931188607827657
-      CO: 165.92717604959125
+      P_sas_syst: 44.54215285659677
+      P_sas_dias: 22.997259889591337
+      CO: 166.110159897488
     cv:
-      rms_percent: 2.5407160912717006
-      max_abs_percent: 8.621683324113771
+      rms_percent: 2.5595231084476406
+      max_abs_percent: 9.106504661813197
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.0128278411294
-          E_lv_min: 0.07382005804846029
-          R_par: 0.02507052803934993
-          T_pwb_1s: 0.8642055065346265
-          timing_exponent: 0.5099785051659775
-          T_pww_1s: 0.1499992748744235
-        evaluations: 57
+          stressed_volume_ml: 1055.7708941397088
+          E_lv_min: 0.07358833121754942
+          R_par: 0.025278166311194842
+          T_pwb_1s: 0.8641223543516445
+          timing_exponent: 0.5087626969339306
+          T_pww_1s: 0.14984040614782868
+        evaluations: 44
       '4':
         values:
-          stressed_volume_ml: 1058.7712199950495
-          E_lv_min: 0.07292406692492583
-          R_par: 0.025173421773058
-          T_pwb_1s: 0.8676442989143492
-          timing_exponent: 0.48011060073848116
-          T_pww_1s: 0.1417418992525658
-        evaluations: 65
+          stressed_volume_ml: 1058.515231114917
+          E_lv_min: 0.07283142464807349
+          R_par: 0.025277987466533428
+          T_pwb_1s: 0.8693134666144299
+          timing_exponent: 0.4787287299040603
+          T_pww_1s: 0.1396680995737306
+        evaluations: 75
       '6':
         values:
-          stressed_volume_ml: 1060.4649192459779
-          E_lv_min: 0.07300135966706968
-          R_par: 0.024994567571486565
-          T_pwb_1s: 0.862578912227641
-          timing_exponent: 0.46290883016038803
-          T_pww_1s: 0.14999832742216274
-        evaluations: 51
+          stressed_volume_ml: 1060.4745587409056
+          E_lv_min: 0.07300940668203684
+          R_par: 0.025058153807113636
+          T_pwb_1s: 0.8625883028324636
+          timing_exponent: 0.4641135309893601
+          T_pww_1s: 0.14999803788459065
+        evaluations: 36
       '8':
         values:
-          stressed_volume_ml: 1058.5521566074938
-          E_lv_min: 0.07282352334915738
-          R_par: 0.02530010954174835
-          T_pwb_1s: 0.863695042747339
-          timing_exponent: 0.5237531962973789
-          T_pww_1s: 0.1499981901948584
-        evaluations: 51
+          stressed_volume_ml: 1058.6534273784423
+          E_lv_min: 0.07288075681437688
+          R_par: 0.02521442754229319
+          T_pwb_1s: 0.8637514209234691
+          timing_exponent: 0.523464184634675
+          T_pww_1s: 0.14999999740210354
+        evaluations: 48
   M-mean:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1058.686471314176
-      E_lv_min: 0.07275419422051353
-      R_par: 0.025207888727404766
-      T_pwb_1s: 0.8642187646941245
-      timing_exponent: 0.47646969520395815
-      T_pww_1s: 0.1482248228547016
+      stressed_volume_ml: 1058.6280115655788
+      E_lv_min: 0.07273307183177097
+      R_par: 0.02517823061054498
+      T_pwb_1s: 0.8633015543761117
+      timing_exponent: 0.4785151636673886
+      T_pww_1s: 0.14937335284652514
     in_sample:
-      rms_percent: 2.1771047285871377
-      max_abs_percent: 5.986682615241157
+      rms_percent: 2.167877874810101
+      max_abs_percent: 5.89074067814479
       within_5: 62
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.423133878865315
-      P_sas_dias: 22.931188607827657
-      CO: 165.92717604959125
+      P_sas_syst: 44.54215285659677
+      P_sas_dias: 22.997259889591337
+      CO: 166.110159897488
     cv:
-      rms_percent: 2.5407160912717006
-      max_abs_percent: 8.621683324113771
+      rms_percent: 2.5595231084476406
+      max_abs_percent: 9.106504661813197
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.0128278411294
-          E_lv_min: 0.07382005804846029
-          R_par: 0.02507052803934993
-          T_pwb_1s: 0.8642055065346265
-          timing_exponent: 0.5099785051659775
-          T_pww_1s: 0.1499992748744235
-        evaluations: 57
+          stressed_volume_ml: 1055.7708941397088
+          E_lv_min: 0.07358833121754942
+          R_par: 0.025278166311194842
+          T_pwb_1s: 0.8641223543516445
+          timing_exponent: 0.5087626969339306
+          T_pww_1s: 0.14984040614782868
+        evaluations: 44
       '4':
         values:
-          stressed_volume_ml: 1058.7712199950495
-          E_lv_min: 0.07292406692492583
-          R_par: 0.025173421773058
-          T_pwb_1s: 0.8676442989143492
-          timing_exponent: 0.48011060073848116
-          T_pww_1s: 0.1417418992525658
-        evaluations: 65
+          stressed_volume_ml: 1058.515231114917
+          E_lv_min: 0.07283142464807349
+          R_par: 0.025277987466533428
+          T_pwb_1s: 0.8693134666144299
+          timing_exponent: 0.4787287299040603
+          T_pww_1s: 0.1396680995737306
+        evaluations: 75
       '6':
         values:
-          stressed_volume_ml: 1060.4649192459779
-          E_lv_min: 0.07300135966706968
-          R_par: 0.024994567571486565
-          T_pwb_1s: 0.862578912227641
-          timing_exponent: 0.46290883016038803
-          T_pww_1s: 0.14999832742216274
-        evaluations: 51
+          stressed_volume_ml: 1060.4745587409056
+          E_lv_min: 0.07300940668203684
+          R_par: 0.025058153807113636
+          T_pwb_1s: 0.8625883028324636
+          timing_exponent: 0.4641135309893601
+          T_pww_1s: 0.14999803788459065
+        evaluations: 36
       '8':
         values:
-          stressed_volume_ml: 1058.5521566074938
-          E_lv_min: 0.07282352334915738
-          R_par: 0.02530010954174835
-          T_pwb_1s: 0.863695042747339
-          timing_exponent: 0.5237531962973789
-          T_pww_1s: 0.1499981901948584
-        evaluations: 51
+          stressed_volume_ml: 1058.6534273784423
+          E_lv_min: 0.07288075681437688
+          R_par: 0.02521442754229319
+          T_pwb_1s: 0.8637514209234691
+          timing_exponent: 0.523464184634675
+          T_pww_1s: 0.14999999740210354
+        evaluations: 48
     twin_of: M
