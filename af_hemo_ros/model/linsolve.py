@@ -26,7 +26,7 @@ for _k in range(4):     # every valve joins two ring neighbours, so its Schur te
     assert RING_POS[VALVE_TO[_k]] == RING_POS[VALVE_FROM[_k]] + 1
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def factor(Jc, jv, hd, dynamic, Wc, vc):
     """Factorise W = I - hd·J (structured); Wc (N_RING x >= 5) and vc (4 x N_VC) receive the
     factors. Returns False if a pivot is too small for the unpivoted elimination."""
@@ -88,7 +88,7 @@ def factor(Jc, jv, hd, dynamic, Wc, vc):
     return True
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def solve(Wc, vc, jv, hd, b, x, br):
     """x = W^-1 b (22-vectors in state order) with the factors of `factor`; br is a 14-work array."""
     last = _LAST

@@ -125,7 +125,7 @@ def ode23s_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws):
     return True
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst, same_point):
     """One step of a KPP-form Rosenbrock method (coef = (a, c, m, e, alpha, gamma, (γ, elo))).
     fnew = f(t+h, ynew). Returns False if W = I - γhJ is singular. same_point: the last call
@@ -133,7 +133,10 @@ def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst, sa
 
     The factorisation and the stage solves are written out here rather than calling
     _factor_w/_w_solve as ode23s_step does: that costs ~10-25 % of the whole integration
-    (benchmarks/bench_model.py), and this is the default method."""
+    (benchmarks/bench_model.py), and this is the default method. For the same reason this
+    function and linsolve.factor/solve are inlined into their callers (inline='always': no
+    arrays passed or reference-counted per call; ~8 % less CPU per beat, the same numbers, for
+    ~20 % more compile time on the first start)."""
     a, c, m, e, alpha, gam, gdiag = coef
     ns = m.shape[0]
     tmp = ws.tmp
