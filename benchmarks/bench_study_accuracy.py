@@ -33,6 +33,7 @@ SETTINGS = {   # name: (rtol, Simulator keywords)
     'now: default method, rtol 1e-3': (1e-3, {}),
     'now: default method, rtol 7e-4': (7e-4, {}),
     'now: default method, rtol 5e-4': (5e-4, {}),
+    'now: default method, rtol 3e-4': (3e-4, {}),
 }
 REFERENCE = (1e-5, {})
 

@@ -40,10 +40,10 @@ DEFAULT_RK4_DT_S = 5e-5
 # flows ml/s, leaflet angles rad, angular velocities rad/s. The leaflet's and the volumes' are
 # tight because the end-diastolic values are read at mitral closure, on the steep LV pressure
 # rise (bench_model, with predictive step control: volumes 0.05 ml -> 0.005 ml halved the p_lved
-# error at +3 % steps; a leaflet 0.005 rad off moved p_lved by 4e-3, 0.0005 rad by 2.8e-3); the
-# inductor flows' (0.5 -> 1.5 ml/s) decided many steps for no metric (-12 % steps). Measured on
-# the study's runs by benchmarks/bench_study_accuracy.py (docs/study.md, "Accuracy and speed")
-DEFAULT_ATOL = (0.005, 0.05, 1.5, 0.0005, 0.5)
+# error at +3 % steps; a leaflet 0.005 rad off moved p_lved by 4e-3, 0.0005 rad by 2.8e-3). A
+# looser inductor-flow tolerance (1.5 ml/s) saved ~12 % of the steps but moved the study's
+# P_pas,dias run means by up to 0.25 % (benchmarks/bench_study_accuracy.py), so it stays 0.5
+DEFAULT_ATOL = (0.005, 0.05, 0.5, 0.0005, 0.5)
 # the block tolerances before that change (issue 15's first integrator, integrator_issue_15_first)
 ISSUE_15_FIRST_ATOL = (0.05, 0.05, 0.5, 0.0005, 0.5)
 
