@@ -36,10 +36,11 @@ DEFAULT_WARMUP_BEATS = 50
 PROGRESS_CHUNK_BEATS = 250
 STUDY_RTOL = simulator.DEFAULT_RTOL
 """Integrator tolerance of the study commands: the model's default (1e-3). With predictive step
-control and the block tolerances of simulator.DEFAULT_ATOL the study's run means at 1e-3 are
-as close to a rtol-1e-5 reference as they were at 3e-4 before (0.156 % vs 0.170 %, its VCIs
-closer; benchmarks/bench_study_accuracy.py, docs/study.md "Accuracy and speed"), for 1.5x the
-beats per CPU-second."""
+control and the volume tolerance of simulator.DEFAULT_ATOL the study's run means at 1e-3 are
+within 0.155 % of a rtol-1e-5 reference (0.308 % before that change; 0.082 % with the old
+integrator at 3e-4, the study's tolerance until then) and its VCIs closer than at 3e-4 before
+(benchmarks/bench_study_accuracy.py, docs/study.md "Accuracy and speed"), for 1.3x the beats
+per CPU-second."""
 STEADY_STATE_TOL = 1e-5       # relative change of the model's 5-beat window means (its floor)
 STEADY_STATE_MAX_BEATS = 400
 RHYTHMS = ('sinus', 'af')
