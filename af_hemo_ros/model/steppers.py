@@ -180,21 +180,27 @@ def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst, sa
                 for i in range(N_STATE):
                     Fi[i] = f0[i]
             else:
+                # the sums run stage by stage over whole vectors (the same additions per state,
+                # in the same order, so the same numbers; contiguous rows vectorise)
                 for i in range(N_STATE):
-                    acc = y[i]
-                    for j in range(st):
-                        acc += a[st, j] * Kst[j, i]
-                    tmp[i] = acc
+                    tmp[i] = y[i]
+                for j in range(st):
+                    aj = a[st, j]
+                    for i in range(N_STATE):
+                        tmp[i] += aj * Kst[j, i]
                 elastances(t + alpha[st] * h, beat, prm, E, dE)
                 rhs_work(tmp, E, prm, Fi, sc, pr)
         hgam = h * gam[st]
         for j in range(st):
             cj[j] = c[st, j] * inv_h
         for i in range(N_STATE):
-            acc = Fi[i] + hgam * ft[i]
-            for j in range(st):
-                acc += cj[j] * Kst[j, i]
-            tmp[i] = hg * acc
+            tmp[i] = Fi[i] + hgam * ft[i]
+        for j in range(st):
+            cjj = cj[j]
+            for i in range(N_STATE):
+                tmp[i] += cjj * Kst[j, i]
+        for i in range(N_STATE):
+            tmp[i] = hg * tmp[i]
         if structured:
             linsolve.solve(Wc, vc, jv, hg, tmp, xk, br)
         else:
@@ -204,13 +210,14 @@ def rodas_step(y, t, h, beat, prm, f0, ynew, fnew, err, E, dE, ws, coef, Kst, sa
         for i in range(N_STATE):
             Kst[st, i] = xk[i]
     for i in range(N_STATE):
-        acc = y[i]
-        ea = 0.0
-        for st in range(ns):
-            acc += m[st] * Kst[st, i]
-            ea += e[st] * Kst[st, i]
-        ynew[i] = acc
-        err[i] = ea
+        ynew[i] = y[i]
+        err[i] = 0.0
+    for st in range(ns):
+        ms = m[st]
+        es = e[st]
+        for i in range(N_STATE):
+            ynew[i] += ms * Kst[st, i]
+            err[i] += es * Kst[st, i]
     elastances(t + h, beat, prm, E, dE)
     rhs_work(ynew, E, prm, fnew, sc, pr)
     return True
