@@ -37,7 +37,7 @@ PROGRESS_CHUNK_BEATS = 250
 STUDY_RTOL = simulator.DEFAULT_RTOL
 """Integrator tolerance of the study commands: the model's default (1e-3). With predictive step
 control and the volume tolerance of simulator.DEFAULT_ATOL the study's run means at 1e-3 are
-within 0.155 % of a rtol-1e-5 reference (0.308 % before that change; 0.082 % with the old
+within 0.139 % of a rtol-1e-5 reference (0.302 % before that change; 0.115 % with the old
 integrator at 3e-4, the study's tolerance until then) and its VCIs closer than at 3e-4 before
 (benchmarks/bench_study_accuracy.py, docs/study.md "Accuracy and speed"), for 1.3x the beats
 per CPU-second."""
