@@ -18,1595 +18,1595 @@ variants:
       the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1050.165808509222
-      E_lv_min: 0.07428302967387145
-      R_par: 0.027851852465559095
-      T_pwb_1s: 0.9156835516285494
+      stressed_volume_ml: 1050.939216272446
+      E_lv_min: 0.07448128450798897
+      R_par: 0.027593705974603495
+      T_pwb_1s: 0.9155114528169619
     in_sample:
-      rms_percent: 4.541220384180906
-      max_abs_percent: 20.55225819638793
+      rms_percent: 4.535232913005563
+      max_abs_percent: 20.621268528059712
       within_5: 55
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 48.98838257914271
-      P_sas_dias: 25.946087524471473
-      CO: 175.04890538258277
+      P_sas_syst: 49.007682539500564
+      P_sas_dias: 25.959856045109152
+      CO: 175.07995628496303
     cv:
-      rms_percent: 5.602694208928128
-      max_abs_percent: 21.437071004403975
+      rms_percent: 5.5791245171164485
+      max_abs_percent: 21.24352677030654
       within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1054.1503539966163
-          E_lv_min: 0.08080963544221231
-          R_par: 0.024103802210980043
-          T_pwb_1s: 0.9227840217317501
-        evaluations: 43
+          stressed_volume_ml: 1054.0960716105828
+          E_lv_min: 0.08066275700160574
+          R_par: 0.02404142629980815
+          T_pwb_1s: 0.9227004444483029
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1049.3738099183086
-          E_lv_min: 0.07338273456655652
-          R_par: 0.02828723881780095
-          T_pwb_1s: 0.9135210976721855
-        evaluations: 51
+          stressed_volume_ml: 1050.2262545361948
+          E_lv_min: 0.07367707698921343
+          R_par: 0.027815301179175918
+          T_pwb_1s: 0.9135726459131552
+        evaluations: 40
       '6':
         values:
-          stressed_volume_ml: 1050.1325901739294
-          E_lv_min: 0.0727942487416135
-          R_par: 0.028034891269540573
-          T_pwb_1s: 0.9125998921383777
-        evaluations: 39
+          stressed_volume_ml: 1050.2937399309722
+          E_lv_min: 0.07292150090168517
+          R_par: 0.028015472494151632
+          T_pwb_1s: 0.9126434284603594
+        evaluations: 59
       '8':
         values:
-          stressed_volume_ml: 1052.3272982465555
-          E_lv_min: 0.07468154667077567
-          R_par: 0.025974677334502195
-          T_pwb_1s: 0.9167313677903604
-        evaluations: 33
+          stressed_volume_ml: 1052.3378684745694
+          E_lv_min: 0.07465373085852675
+          R_par: 0.025992241713560123
+          T_pwb_1s: 0.9167241571972196
+        evaluations: 29
   A-mean:
     description: k = 0.5 fixed, P-wave with the same sqrt law, exercise volume from
       the initial state; durations from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1050.165808509222
-      E_lv_min: 0.07428302967387145
-      R_par: 0.027851852465559095
-      T_pwb_1s: 0.9156835516285494
+      stressed_volume_ml: 1050.939216272446
+      E_lv_min: 0.07448128450798897
+      R_par: 0.027593705974603495
+      T_pwb_1s: 0.9155114528169619
     in_sample:
-      rms_percent: 4.541220384180906
-      max_abs_percent: 20.55225819638793
+      rms_percent: 4.535232913005563
+      max_abs_percent: 20.621268528059712
       within_5: 55
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 48.98838257914271
-      P_sas_dias: 25.946087524471473
-      CO: 175.04890538258277
+      P_sas_syst: 49.007682539500564
+      P_sas_dias: 25.959856045109152
+      CO: 175.07995628496303
     cv:
-      rms_percent: 5.602694208928128
-      max_abs_percent: 21.437071004403975
+      rms_percent: 5.5791245171164485
+      max_abs_percent: 21.24352677030654
       within_5: 50
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1054.1503539966163
-          E_lv_min: 0.08080963544221231
-          R_par: 0.024103802210980043
-          T_pwb_1s: 0.9227840217317501
-        evaluations: 43
+          stressed_volume_ml: 1054.0960716105828
+          E_lv_min: 0.08066275700160574
+          R_par: 0.02404142629980815
+          T_pwb_1s: 0.9227004444483029
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1049.3738099183086
-          E_lv_min: 0.07338273456655652
-          R_par: 0.02828723881780095
-          T_pwb_1s: 0.9135210976721855
-        evaluations: 51
+          stressed_volume_ml: 1050.2262545361948
+          E_lv_min: 0.07367707698921343
+          R_par: 0.027815301179175918
+          T_pwb_1s: 0.9135726459131552
+        evaluations: 40
       '6':
         values:
-          stressed_volume_ml: 1050.1325901739294
-          E_lv_min: 0.0727942487416135
-          R_par: 0.028034891269540573
-          T_pwb_1s: 0.9125998921383777
-        evaluations: 39
+          stressed_volume_ml: 1050.2937399309722
+          E_lv_min: 0.07292150090168517
+          R_par: 0.028015472494151632
+          T_pwb_1s: 0.9126434284603594
+        evaluations: 59
       '8':
         values:
-          stressed_volume_ml: 1052.3272982465555
-          E_lv_min: 0.07468154667077567
-          R_par: 0.025974677334502195
-          T_pwb_1s: 0.9167313677903604
-        evaluations: 33
+          stressed_volume_ml: 1052.3378684745694
+          E_lv_min: 0.07465373085852675
+          R_par: 0.025992241713560123
+          T_pwb_1s: 0.9167241571972196
+        evaluations: 29
     twin_of: A
   B:
     description: k fitted, P-wave with the same exponent (k_a = k)
     n_free: 5
     values:
-      stressed_volume_ml: 1056.7836680702837
-      E_lv_min: 0.07279691765488269
-      R_par: 0.025076198911816734
-      T_pwb_1s: 0.9158583931423647
-      timing_exponent: 0.3806586647945134
+      stressed_volume_ml: 1056.6684166539717
+      E_lv_min: 0.07285697112815918
+      R_par: 0.02543584833097625
+      T_pwb_1s: 0.9158237744828792
+      timing_exponent: 0.3837833095642095
     in_sample:
-      rms_percent: 3.862756391208169
-      max_abs_percent: 15.658816724610148
-      within_5: 58
+      rms_percent: 3.8626460373238305
+      max_abs_percent: 15.805918910390105
+      within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 40.69903804536445
-      P_sas_dias: 21.255807797559022
-      CO: 160.93109209240183
+      P_sas_syst: 40.92245611413334
+      P_sas_dias: 21.380914314302977
+      CO: 161.31760764288256
     cv:
-      rms_percent: 4.6449289720214475
-      max_abs_percent: 17.01440045382042
-      within_5: 58
+      rms_percent: 4.623703211498739
+      max_abs_percent: 16.87110306026827
+      within_5: 57
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1058.237426639354
-          E_lv_min: 0.07612539033766308
-          R_par: 0.023929849386996157
-          T_pwb_1s: 0.9210636331550017
-          timing_exponent: 0.3951574804471146
-        evaluations: 39
+          stressed_volume_ml: 1058.9309849144486
+          E_lv_min: 0.07624003627592844
+          R_par: 0.023598146698535716
+          T_pwb_1s: 0.9211894464094834
+          timing_exponent: 0.3895448159882266
+        evaluations: 36
       '4':
         values:
-          stressed_volume_ml: 1057.4324735635053
-          E_lv_min: 0.07112569452436182
-          R_par: 0.02510962277533945
-          T_pwb_1s: 0.9119656830592141
-          timing_exponent: 0.3834376561977845
-        evaluations: 67
+          stressed_volume_ml: 1057.9398438466544
+          E_lv_min: 0.07130064937758346
+          R_par: 0.024295490203629214
+          T_pwb_1s: 0.9124716346869572
+          timing_exponent: 0.3789791745571236
+        evaluations: 55
       '6':
         values:
-          stressed_volume_ml: 1057.151131556603
-          E_lv_min: 0.07248635828744492
-          R_par: 0.02529497734160432
-          T_pwb_1s: 0.9139374198661387
-          timing_exponent: 0.390777829709885
-        evaluations: 39
+          stressed_volume_ml: 1057.2387683902618
+          E_lv_min: 0.07255728609744681
+          R_par: 0.025145054113981515
+          T_pwb_1s: 0.913996832442154
+          timing_exponent: 0.3898913320324574
+        evaluations: 35
       '8':
         values:
-          stressed_volume_ml: 1053.7742405782792
-          E_lv_min: 0.07338298297901144
-          R_par: 0.025959980580270298
-          T_pwb_1s: 0.9168099975839049
-          timing_exponent: 0.39807109712779926
-        evaluations: 42
+          stressed_volume_ml: 1054.380366459503
+          E_lv_min: 0.07323448410046642
+          R_par: 0.02541805815576011
+          T_pwb_1s: 0.9167653506126496
+          timing_exponent: 0.37903776111287757
+        evaluations: 40
   B-mean:
     description: k fitted, P-wave with the same exponent (k_a = k); durations from
       the running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1056.7836680702837
-      E_lv_min: 0.07279691765488269
-      R_par: 0.025076198911816734
-      T_pwb_1s: 0.9158583931423647
-      timing_exponent: 0.3806586647945134
+      stressed_volume_ml: 1056.6684166539717
+      E_lv_min: 0.07285697112815918
+      R_par: 0.02543584833097625
+      T_pwb_1s: 0.9158237744828792
+      timing_exponent: 0.3837833095642095
     in_sample:
-      rms_percent: 3.862756391208169
-      max_abs_percent: 15.658816724610148
-      within_5: 58
+      rms_percent: 3.8626460373238305
+      max_abs_percent: 15.805918910390105
+      within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 40.69903804536445
-      P_sas_dias: 21.255807797559022
-      CO: 160.93109209240183
+      P_sas_syst: 40.92245611413334
+      P_sas_dias: 21.380914314302977
+      CO: 161.31760764288256
     cv:
-      rms_percent: 4.6449289720214475
-      max_abs_percent: 17.01440045382042
-      within_5: 58
+      rms_percent: 4.623703211498739
+      max_abs_percent: 16.87110306026827
+      within_5: 57
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1058.237426639354
-          E_lv_min: 0.07612539033766308
-          R_par: 0.023929849386996157
-          T_pwb_1s: 0.9210636331550017
-          timing_exponent: 0.3951574804471146
-        evaluations: 39
+          stressed_volume_ml: 1058.9309849144486
+          E_lv_min: 0.07624003627592844
+          R_par: 0.023598146698535716
+          T_pwb_1s: 0.9211894464094834
+          timing_exponent: 0.3895448159882266
+        evaluations: 36
       '4':
         values:
-          stressed_volume_ml: 1057.4324735635053
-          E_lv_min: 0.07112569452436182
-          R_par: 0.02510962277533945
-          T_pwb_1s: 0.9119656830592141
-          timing_exponent: 0.3834376561977845
-        evaluations: 67
+          stressed_volume_ml: 1057.9398438466544
+          E_lv_min: 0.07130064937758346
+          R_par: 0.024295490203629214
+          T_pwb_1s: 0.9124716346869572
+          timing_exponent: 0.3789791745571236
+        evaluations: 55
       '6':
         values:
-          stressed_volume_ml: 1057.151131556603
-          E_lv_min: 0.07248635828744492
-          R_par: 0.02529497734160432
-          T_pwb_1s: 0.9139374198661387
-          timing_exponent: 0.390777829709885
-        evaluations: 39
+          stressed_volume_ml: 1057.2387683902618
+          E_lv_min: 0.07255728609744681
+          R_par: 0.025145054113981515
+          T_pwb_1s: 0.913996832442154
+          timing_exponent: 0.3898913320324574
+        evaluations: 35
       '8':
         values:
-          stressed_volume_ml: 1053.7742405782792
-          E_lv_min: 0.07338298297901144
-          R_par: 0.025959980580270298
-          T_pwb_1s: 0.9168099975839049
-          timing_exponent: 0.39807109712779926
-        evaluations: 42
+          stressed_volume_ml: 1054.380366459503
+          E_lv_min: 0.07323448410046642
+          R_par: 0.02541805815576011
+          T_pwb_1s: 0.9167653506126496
+          timing_exponent: 0.37903776111287757
+        evaluations: 40
     twin_of: B
   C:
     description: k fitted, P-wave lead and width fixed in seconds (k_a = 0)
     n_free: 5
     values:
-      stressed_volume_ml: 1054.138902983479
-      E_lv_min: 0.07185058042428119
-      R_par: 0.026066829353763657
-      T_pwb_1s: 0.9159685282977941
-      timing_exponent: 0.41274960030524516
+      stressed_volume_ml: 1055.0597654280066
+      E_lv_min: 0.07227490864174801
+      R_par: 0.026016988477860718
+      T_pwb_1s: 0.9162102910699342
+      timing_exponent: 0.40871544550221783
     in_sample:
-      rms_percent: 3.389605556511728
-      max_abs_percent: 12.06663065300747
-      within_5: 60
+      rms_percent: 3.388047635503497
+      max_abs_percent: 12.199729048732843
+      within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.45324096337573
-      P_sas_dias: 21.33464799943594
-      CO: 161.7635436995586
+      P_sas_syst: 41.2771191853839
+      P_sas_dias: 21.260857448292914
+      CO: 161.490829580596
     cv:
-      rms_percent: 4.233217236677834
-      max_abs_percent: 15.247552745784931
-      within_5: 59
+      rms_percent: 4.214175755094015
+      max_abs_percent: 15.314152643192758
+      within_5: 60
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.6671207023726
-          E_lv_min: 0.07539979624412867
-          R_par: 0.024015150921261687
-          T_pwb_1s: 0.9209558849283094
-          timing_exponent: 0.4169982780885679
+          stressed_volume_ml: 1056.8922965578358
+          E_lv_min: 0.07539639755258266
+          R_par: 0.023839501762377643
+          T_pwb_1s: 0.9209925294333734
+          timing_exponent: 0.41406189419217354
         evaluations: 31
       '4':
         values:
-          stressed_volume_ml: 1056.0149244174995
-          E_lv_min: 0.07099139253688001
-          R_par: 0.02550634130421379
-          T_pwb_1s: 0.9120860794668089
-          timing_exponent: 0.41180786861239166
+          stressed_volume_ml: 1056.2271469388595
+          E_lv_min: 0.07111185743422695
+          R_par: 0.02528763767901866
+          T_pwb_1s: 0.9121032929840935
+          timing_exponent: 0.41283411121952024
         evaluations: 67
       '6':
         values:
-          stressed_volume_ml: 1055.7695439225597
-          E_lv_min: 0.07255618141261519
-          R_par: 0.025572845265069286
-          T_pwb_1s: 0.9152743352188016
-          timing_exponent: 0.4191579431118958
-        evaluations: 20
+          stressed_volume_ml: 1055.544266035897
+          E_lv_min: 0.07237806581912289
+          R_par: 0.025630060287019887
+          T_pwb_1s: 0.9153213772327514
+          timing_exponent: 0.4169778582918392
+        evaluations: 35
       '8':
         values:
-          stressed_volume_ml: 1054.076282954914
-          E_lv_min: 0.0728397202061266
-          R_par: 0.025907755594792657
-          T_pwb_1s: 0.917382123775688
-          timing_exponent: 0.39791878104076606
-        evaluations: 32
+          stressed_volume_ml: 1054.2403369609667
+          E_lv_min: 0.07293538461910579
+          R_par: 0.02544457735146122
+          T_pwb_1s: 0.917244176966003
+          timing_exponent: 0.4011926199314398
+        evaluations: 27
   C-mean:
     description: k fitted, P-wave lead and width fixed in seconds (k_a = 0); durations
       from the running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1054.138902983479
-      E_lv_min: 0.07185058042428119
-      R_par: 0.026066829353763657
-      T_pwb_1s: 0.9159685282977941
-      timing_exponent: 0.41274960030524516
+      stressed_volume_ml: 1055.0597654280066
+      E_lv_min: 0.07227490864174801
+      R_par: 0.026016988477860718
+      T_pwb_1s: 0.9162102910699342
+      timing_exponent: 0.40871544550221783
     in_sample:
-      rms_percent: 3.389605556511728
-      max_abs_percent: 12.06663065300747
-      within_5: 60
+      rms_percent: 3.388047635503497
+      max_abs_percent: 12.199729048732843
+      within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.45324096337573
-      P_sas_dias: 21.33464799943594
-      CO: 161.7635436995586
+      P_sas_syst: 41.2771191853839
+      P_sas_dias: 21.260857448292914
+      CO: 161.490829580596
     cv:
-      rms_percent: 4.233217236677834
-      max_abs_percent: 15.247552745784931
+      rms_percent: 4.214175755094015
+      max_abs_percent: 15.314152643192758
+      within_5: 60
+      within_10: 60
+      entries: 64
+    folds:
+      '1':
+        values:
+          stressed_volume_ml: 1056.8922965578358
+          E_lv_min: 0.07539639755258266
+          R_par: 0.023839501762377643
+          T_pwb_1s: 0.9209925294333734
+          timing_exponent: 0.41406189419217354
+        evaluations: 31
+      '4':
+        values:
+          stressed_volume_ml: 1056.2271469388595
+          E_lv_min: 0.07111185743422695
+          R_par: 0.02528763767901866
+          T_pwb_1s: 0.9121032929840935
+          timing_exponent: 0.41283411121952024
+        evaluations: 67
+      '6':
+        values:
+          stressed_volume_ml: 1055.544266035897
+          E_lv_min: 0.07237806581912289
+          R_par: 0.025630060287019887
+          T_pwb_1s: 0.9153213772327514
+          timing_exponent: 0.4169778582918392
+        evaluations: 35
+      '8':
+        values:
+          stressed_volume_ml: 1054.2403369609667
+          E_lv_min: 0.07293538461910579
+          R_par: 0.02544457735146122
+          T_pwb_1s: 0.917244176966003
+          timing_exponent: 0.4011926199314398
+        evaluations: 27
+    twin_of: C
+  D:
+    description: k fitted, k_a fitted
+    n_free: 6
+    values:
+      stressed_volume_ml: 1055.3897246897159
+      E_lv_min: 0.07207280990105001
+      R_par: 0.02573356832426453
+      T_pwb_1s: 0.9162579016318173
+      timing_exponent: 0.4062161728645421
+      atrial_timing_exponent: 0.0009118525405833645
+    in_sample:
+      rms_percent: 3.391889329303119
+      max_abs_percent: 12.100362699091372
+      within_5: 59
+      within_10: 62
+      entries: 64
+    in_sample_trends:
+      P_sas_syst: 41.11731366620941
+      P_sas_dias: 21.175586470717445
+      CO: 161.2049631138597
+    cv:
+      rms_percent: 4.218414308803092
+      max_abs_percent: 14.998423495263612
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1056.6671207023726
-          E_lv_min: 0.07539979624412867
-          R_par: 0.024015150921261687
-          T_pwb_1s: 0.9209558849283094
-          timing_exponent: 0.4169982780885679
-        evaluations: 31
+          stressed_volume_ml: 1056.2961090128513
+          E_lv_min: 0.07452844327810441
+          R_par: 0.024304052220524917
+          T_pwb_1s: 0.9200826645844822
+          timing_exponent: 0.4119508211635481
+          atrial_timing_exponent: 6.682295530945913e-05
+        evaluations: 34
       '4':
         values:
-          stressed_volume_ml: 1056.0149244174995
-          E_lv_min: 0.07099139253688001
-          R_par: 0.02550634130421379
-          T_pwb_1s: 0.9120860794668089
-          timing_exponent: 0.41180786861239166
-        evaluations: 67
+          stressed_volume_ml: 1055.9416608890324
+          E_lv_min: 0.07080362526455797
+          R_par: 0.02534218559079938
+          T_pwb_1s: 0.9114525152546713
+          timing_exponent: 0.41596473403711953
+          atrial_timing_exponent: 0.0008349399897914576
+        evaluations: 68
       '6':
         values:
-          stressed_volume_ml: 1055.7695439225597
-          E_lv_min: 0.07255618141261519
-          R_par: 0.025572845265069286
-          T_pwb_1s: 0.9152743352188016
-          timing_exponent: 0.4191579431118958
-        evaluations: 20
+          stressed_volume_ml: 1055.8559736511422
+          E_lv_min: 0.07259693837139378
+          R_par: 0.025599471866728202
+          T_pwb_1s: 0.9150053255275937
+          timing_exponent: 0.42042976935103765
+          atrial_timing_exponent: 0.0005712271917312753
+        evaluations: 56
       '8':
         values:
-          stressed_volume_ml: 1054.076282954914
-          E_lv_min: 0.0728397202061266
-          R_par: 0.025907755594792657
-          T_pwb_1s: 0.917382123775688
-          timing_exponent: 0.39791878104076606
-        evaluations: 32
-    twin_of: C
-  D:
-    description: k fitted, k_a fitted
-    n_free: 6
-    values:
-      stressed_volume_ml: 1055.1744877211631
-      E_lv_min: 0.0723624244428467
-      R_par: 0.025483780627354458
-      T_pwb_1s: 0.9164301232128704
-      timing_exponent: 0.40918907084859124
-      atrial_timing_exponent: 0.0006547768720781898
-    in_sample:
-      rms_percent: 3.3918763913747214
-      max_abs_percent: 12.327049631852427
-      within_5: 60
-      within_10: 62
-      entries: 64
-    in_sample_trends:
-      P_sas_syst: 41.411806551460195
-      P_sas_dias: 21.364445202069394
-      CO: 161.74428497688172
-    cv:
-      rms_percent: 3.9501700765999646
-      max_abs_percent: 14.328556159659412
-      within_5: 60
-      within_10: 61
-      entries: 64
-    folds:
-      '1':
-        values:
-          stressed_volume_ml: 1055.5171366020732
-          E_lv_min: 0.0723378566055503
-          R_par: 0.025401128659665782
-          T_pwb_1s: 0.9182078818765335
-          timing_exponent: 0.40223524655417686
-          atrial_timing_exponent: 0.0036221226744871386
-        evaluations: 33
-      '4':
-        values:
-          stressed_volume_ml: 1056.3541034152793
-          E_lv_min: 0.07097170288241865
-          R_par: 0.025417525463603888
-          T_pwb_1s: 0.9118426870987941
-          timing_exponent: 0.41077604432236786
-          atrial_timing_exponent: 4.379500841533155e-05
-        evaluations: 46
-      '6':
-        values:
-          stressed_volume_ml: 1055.8617134398085
-          E_lv_min: 0.07240073019116168
-          R_par: 0.025657014600349238
-          T_pwb_1s: 0.915334094369058
-          timing_exponent: 0.4143296226249088
-          atrial_timing_exponent: 0.004143349128173197
-        evaluations: 44
-      '8':
-        values:
-          stressed_volume_ml: 1053.5303116281614
-          E_lv_min: 0.07255580714470161
-          R_par: 0.025688706656466925
-          T_pwb_1s: 0.9172962763147271
-          timing_exponent: 0.40886134142767055
-          atrial_timing_exponent: 0.001920888057220727
-        evaluations: 78
+          stressed_volume_ml: 1053.6945702190671
+          E_lv_min: 0.07255566683212919
+          R_par: 0.026466988852999522
+          T_pwb_1s: 0.9172416908754422
+          timing_exponent: 0.3926269658027511
+          atrial_timing_exponent: 0.00031814298630027256
+        evaluations: 57
   D-mean:
     description: k fitted, k_a fitted; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1055.1744877211631
-      E_lv_min: 0.0723624244428467
-      R_par: 0.025483780627354458
-      T_pwb_1s: 0.9164301232128704
-      timing_exponent: 0.40918907084859124
-      atrial_timing_exponent: 0.0006547768720781898
+      stressed_volume_ml: 1055.3897246897159
+      E_lv_min: 0.07207280990105001
+      R_par: 0.02573356832426453
+      T_pwb_1s: 0.9162579016318173
+      timing_exponent: 0.4062161728645421
+      atrial_timing_exponent: 0.0009118525405833645
     in_sample:
-      rms_percent: 3.3918763913747214
-      max_abs_percent: 12.327049631852427
-      within_5: 60
+      rms_percent: 3.391889329303119
+      max_abs_percent: 12.100362699091372
+      within_5: 59
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.411806551460195
-      P_sas_dias: 21.364445202069394
-      CO: 161.74428497688172
+      P_sas_syst: 41.11731366620941
+      P_sas_dias: 21.175586470717445
+      CO: 161.2049631138597
     cv:
-      rms_percent: 3.9501700765999646
-      max_abs_percent: 14.328556159659412
-      within_5: 60
-      within_10: 61
+      rms_percent: 4.218414308803092
+      max_abs_percent: 14.998423495263612
+      within_5: 59
+      within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.5171366020732
-          E_lv_min: 0.0723378566055503
-          R_par: 0.025401128659665782
-          T_pwb_1s: 0.9182078818765335
-          timing_exponent: 0.40223524655417686
-          atrial_timing_exponent: 0.0036221226744871386
-        evaluations: 33
+          stressed_volume_ml: 1056.2961090128513
+          E_lv_min: 0.07452844327810441
+          R_par: 0.024304052220524917
+          T_pwb_1s: 0.9200826645844822
+          timing_exponent: 0.4119508211635481
+          atrial_timing_exponent: 6.682295530945913e-05
+        evaluations: 34
       '4':
         values:
-          stressed_volume_ml: 1056.3541034152793
-          E_lv_min: 0.07097170288241865
-          R_par: 0.025417525463603888
-          T_pwb_1s: 0.9118426870987941
-          timing_exponent: 0.41077604432236786
-          atrial_timing_exponent: 4.379500841533155e-05
-        evaluations: 46
+          stressed_volume_ml: 1055.9416608890324
+          E_lv_min: 0.07080362526455797
+          R_par: 0.02534218559079938
+          T_pwb_1s: 0.9114525152546713
+          timing_exponent: 0.41596473403711953
+          atrial_timing_exponent: 0.0008349399897914576
+        evaluations: 68
       '6':
         values:
-          stressed_volume_ml: 1055.8617134398085
-          E_lv_min: 0.07240073019116168
-          R_par: 0.025657014600349238
-          T_pwb_1s: 0.915334094369058
-          timing_exponent: 0.4143296226249088
-          atrial_timing_exponent: 0.004143349128173197
-        evaluations: 44
+          stressed_volume_ml: 1055.8559736511422
+          E_lv_min: 0.07259693837139378
+          R_par: 0.025599471866728202
+          T_pwb_1s: 0.9150053255275937
+          timing_exponent: 0.42042976935103765
+          atrial_timing_exponent: 0.0005712271917312753
+        evaluations: 56
       '8':
         values:
-          stressed_volume_ml: 1053.5303116281614
-          E_lv_min: 0.07255580714470161
-          R_par: 0.025688706656466925
-          T_pwb_1s: 0.9172962763147271
-          timing_exponent: 0.40886134142767055
-          atrial_timing_exponent: 0.001920888057220727
-        evaluations: 78
+          stressed_volume_ml: 1053.6945702190671
+          E_lv_min: 0.07255566683212919
+          R_par: 0.026466988852999522
+          T_pwb_1s: 0.9172416908754422
+          timing_exponent: 0.3926269658027511
+          atrial_timing_exponent: 0.00031814298630027256
+        evaluations: 57
     twin_of: D
   E:
     description: k fitted, k_a = 0, no exercise volume change
     n_free: 5
     values:
-      stressed_volume_ml: 1037.6547542123417
-      E_lv_min: 0.07146385809295965
-      R_par: 0.02479961284850915
-      T_pwb_1s: 0.9159643850903313
-      timing_exponent: 0.3611838757129527
+      stressed_volume_ml: 1037.7644197153827
+      E_lv_min: 0.07130431855858455
+      R_par: 0.024681661929315295
+      T_pwb_1s: 0.9160476721732389
+      timing_exponent: 0.35552620680646213
     in_sample:
-      rms_percent: 3.7271394745853828
-      max_abs_percent: 10.167704448839054
-      within_5: 55
+      rms_percent: 3.748760745113097
+      max_abs_percent: 10.285787422194348
+      within_5: 54
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.87171292947376
-      P_sas_dias: 24.524700260353427
-      CO: 166.84039869897953
+      P_sas_syst: 43.47856103255441
+      P_sas_dias: 24.31132395979889
+      CO: 166.143174813266
     cv:
-      rms_percent: 4.425686625732164
-      max_abs_percent: 13.571168824744795
-      within_5: 50
+      rms_percent: 4.516148060753426
+      max_abs_percent: 14.116724998862008
+      within_5: 51
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1029.9755929722298
-          E_lv_min: 0.07434921514863219
-          R_par: 0.024563596412569322
-          T_pwb_1s: 0.9200068173903289
-          timing_exponent: 0.40503332062464686
-        evaluations: 29
+          stressed_volume_ml: 1031.021128414955
+          E_lv_min: 0.07516273953551149
+          R_par: 0.02436651912682486
+          T_pwb_1s: 0.9206218217150052
+          timing_exponent: 0.40299918362390813
+        evaluations: 38
       '4':
         values:
-          stressed_volume_ml: 1038.1069230533476
-          E_lv_min: 0.07034684478366679
-          R_par: 0.02409842604482223
-          T_pwb_1s: 0.9119896478757468
-          timing_exponent: 0.35631788946996407
-        evaluations: 45
+          stressed_volume_ml: 1037.999223731403
+          E_lv_min: 0.07030592243636909
+          R_par: 0.024085540667614515
+          T_pwb_1s: 0.9116793209491527
+          timing_exponent: 0.35880640752327486
+        evaluations: 54
       '6':
         values:
-          stressed_volume_ml: 1041.587562561337
-          E_lv_min: 0.0721091242192413
-          R_par: 0.0248751135682629
-          T_pwb_1s: 0.915625119505183
-          timing_exponent: 0.362243858727321
-        evaluations: 27
+          stressed_volume_ml: 1041.3684181409935
+          E_lv_min: 0.07186680639213804
+          R_par: 0.02475414069404988
+          T_pwb_1s: 0.9155895254638285
+          timing_exponent: 0.35948762236799703
+        evaluations: 50
       '8':
         values:
-          stressed_volume_ml: 1041.2336441395823
-          E_lv_min: 0.07283904076196418
-          R_par: 0.025151277068492253
-          T_pwb_1s: 0.9173370110106814
-          timing_exponent: 0.38000593896539864
-        evaluations: 32
+          stressed_volume_ml: 1041.0451332816676
+          E_lv_min: 0.07273081147654323
+          R_par: 0.025284781238245478
+          T_pwb_1s: 0.9173915758883986
+          timing_exponent: 0.37538071093113695
+        evaluations: 75
   E-mean:
     description: k fitted, k_a = 0, no exercise volume change; durations from the
       running-mean RR
     n_free: 5
     values:
-      stressed_volume_ml: 1037.6547542123417
-      E_lv_min: 0.07146385809295965
-      R_par: 0.02479961284850915
-      T_pwb_1s: 0.9159643850903313
-      timing_exponent: 0.3611838757129527
+      stressed_volume_ml: 1037.7644197153827
+      E_lv_min: 0.07130431855858455
+      R_par: 0.024681661929315295
+      T_pwb_1s: 0.9160476721732389
+      timing_exponent: 0.35552620680646213
     in_sample:
-      rms_percent: 3.7271394745853828
-      max_abs_percent: 10.167704448839054
-      within_5: 55
+      rms_percent: 3.748760745113097
+      max_abs_percent: 10.285787422194348
+      within_5: 54
       within_10: 63
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.87171292947376
-      P_sas_dias: 24.524700260353427
-      CO: 166.84039869897953
+      P_sas_syst: 43.47856103255441
+      P_sas_dias: 24.31132395979889
+      CO: 166.143174813266
     cv:
-      rms_percent: 4.425686625732164
-      max_abs_percent: 13.571168824744795
-      within_5: 50
+      rms_percent: 4.516148060753426
+      max_abs_percent: 14.116724998862008
+      within_5: 51
       within_10: 61
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1029.9755929722298
-          E_lv_min: 0.07434921514863219
-          R_par: 0.024563596412569322
-          T_pwb_1s: 0.9200068173903289
-          timing_exponent: 0.40503332062464686
-        evaluations: 29
+          stressed_volume_ml: 1031.021128414955
+          E_lv_min: 0.07516273953551149
+          R_par: 0.02436651912682486
+          T_pwb_1s: 0.9206218217150052
+          timing_exponent: 0.40299918362390813
+        evaluations: 38
       '4':
         values:
-          stressed_volume_ml: 1038.1069230533476
-          E_lv_min: 0.07034684478366679
-          R_par: 0.02409842604482223
-          T_pwb_1s: 0.9119896478757468
-          timing_exponent: 0.35631788946996407
-        evaluations: 45
+          stressed_volume_ml: 1037.999223731403
+          E_lv_min: 0.07030592243636909
+          R_par: 0.024085540667614515
+          T_pwb_1s: 0.9116793209491527
+          timing_exponent: 0.35880640752327486
+        evaluations: 54
       '6':
         values:
-          stressed_volume_ml: 1041.587562561337
-          E_lv_min: 0.0721091242192413
-          R_par: 0.0248751135682629
-          T_pwb_1s: 0.915625119505183
-          timing_exponent: 0.362243858727321
-        evaluations: 27
+          stressed_volume_ml: 1041.3684181409935
+          E_lv_min: 0.07186680639213804
+          R_par: 0.02475414069404988
+          T_pwb_1s: 0.9155895254638285
+          timing_exponent: 0.35948762236799703
+        evaluations: 50
       '8':
         values:
-          stressed_volume_ml: 1041.2336441395823
-          E_lv_min: 0.07283904076196418
-          R_par: 0.025151277068492253
-          T_pwb_1s: 0.9173370110106814
-          timing_exponent: 0.38000593896539864
-        evaluations: 32
+          stressed_volume_ml: 1041.0451332816676
+          E_lv_min: 0.07273081147654323
+          R_par: 0.025284781238245478
+          T_pwb_1s: 0.9173915758883986
+          timing_exponent: 0.37538071093113695
+        evaluations: 75
     twin_of: E
   F:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET
     n_free: 6
     values:
-      stressed_volume_ml: 1055.3130523241048
-      E_lv_min: 0.0721894259633678
-      R_par: 0.025540966268306434
-      T_pwb_1s: 0.9163958548513188
-      timing_exponent: 0.4029464410895701
-      exercise_volume_ml_per_met: -5.380095905702332
+      stressed_volume_ml: 1057.8811930346767
+      E_lv_min: 0.07249147102818988
+      R_par: 0.02555742697205144
+      T_pwb_1s: 0.9163696017479163
+      timing_exponent: 0.41100015629901027
+      exercise_volume_ml_per_met: -6.068663855261977
     in_sample:
-      rms_percent: 3.38716733445498
-      max_abs_percent: 11.975104294081095
-      within_5: 59
+      rms_percent: 3.3867517065973853
+      max_abs_percent: 12.31944564084645
+      within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.33329121175595
-      P_sas_dias: 21.425329942615257
-      CO: 161.65730764024136
+      P_sas_syst: 41.197942185942416
+      P_sas_dias: 21.14464940279863
+      CO: 161.31791716014132
     cv:
-      rms_percent: 4.143028623494733
-      max_abs_percent: 14.026303186709278
+      rms_percent: 4.25251254451283
+      max_abs_percent: 14.802193560815313
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1046.896133492917
-          E_lv_min: 0.07448600888840679
-          R_par: 0.02548609357322993
-          T_pwb_1s: 0.9200941348002525
-          timing_exponent: 0.40789333992538523
-          exercise_volume_ml_per_met: -3.4331615370696773
-        evaluations: 34
+          stressed_volume_ml: 1049.0838483775199
+          E_lv_min: 0.07531841796232817
+          R_par: 0.024206889948524494
+          T_pwb_1s: 0.9209966439797868
+          timing_exponent: 0.4112104280872459
+          exercise_volume_ml_per_met: -3.7710355887284535
+        evaluations: 52
       '4':
         values:
-          stressed_volume_ml: 1056.042086781501
-          E_lv_min: 0.07101643958626118
-          R_par: 0.025592492636851677
-          T_pwb_1s: 0.9120367926349013
-          timing_exponent: 0.41105578825555206
-          exercise_volume_ml_per_met: -5.573639639466591
-        evaluations: 95
+          stressed_volume_ml: 1053.9387668126526
+          E_lv_min: 0.07097916037033153
+          R_par: 0.02528476041923967
+          T_pwb_1s: 0.9119988974305314
+          timing_exponent: 0.408041066431008
+          exercise_volume_ml_per_met: -4.959101939598895
+        evaluations: 51
       '6':
         values:
-          stressed_volume_ml: 1057.711964300389
-          E_lv_min: 0.07259355138501287
-          R_par: 0.025688527772383483
-          T_pwb_1s: 0.915354902855921
-          timing_exponent: 0.4195286610555366
-          exercise_volume_ml_per_met: -5.9707252786003755
-        evaluations: 31
+          stressed_volume_ml: 1058.8302936367215
+          E_lv_min: 0.07251335276312831
+          R_par: 0.025565710504054897
+          T_pwb_1s: 0.915327039854786
+          timing_exponent: 0.42174277782780734
+          exercise_volume_ml_per_met: -6.407028878782389
+        evaluations: 42
       '8':
         values:
-          stressed_volume_ml: 1054.2277568840886
-          E_lv_min: 0.0726930946009638
-          R_par: 0.025675573825437673
-          T_pwb_1s: 0.9173195001971066
-          timing_exponent: 0.38716680399725545
-          exercise_volume_ml_per_met: -5.0629702990499945
-        evaluations: 45
+          stressed_volume_ml: 1051.9081706010438
+          E_lv_min: 0.07265221873439658
+          R_par: 0.025919992582653144
+          T_pwb_1s: 0.9173266888994733
+          timing_exponent: 0.38667815577017084
+          exercise_volume_ml_per_met: -4.242680387242436
+        evaluations: 38
   F-mean:
     description: k fitted, k_a = 0, exercise volume change with one fitted slope per
       MET; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1055.3130523241048
-      E_lv_min: 0.0721894259633678
-      R_par: 0.025540966268306434
-      T_pwb_1s: 0.9163958548513188
-      timing_exponent: 0.4029464410895701
-      exercise_volume_ml_per_met: -5.380095905702332
+      stressed_volume_ml: 1057.8811930346767
+      E_lv_min: 0.07249147102818988
+      R_par: 0.02555742697205144
+      T_pwb_1s: 0.9163696017479163
+      timing_exponent: 0.41100015629901027
+      exercise_volume_ml_per_met: -6.068663855261977
     in_sample:
-      rms_percent: 3.38716733445498
-      max_abs_percent: 11.975104294081095
-      within_5: 59
+      rms_percent: 3.3867517065973853
+      max_abs_percent: 12.31944564084645
+      within_5: 60
       within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.33329121175595
-      P_sas_dias: 21.425329942615257
-      CO: 161.65730764024136
+      P_sas_syst: 41.197942185942416
+      P_sas_dias: 21.14464940279863
+      CO: 161.31791716014132
     cv:
-      rms_percent: 4.143028623494733
-      max_abs_percent: 14.026303186709278
+      rms_percent: 4.25251254451283
+      max_abs_percent: 14.802193560815313
       within_5: 59
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1046.896133492917
-          E_lv_min: 0.07448600888840679
-          R_par: 0.02548609357322993
-          T_pwb_1s: 0.9200941348002525
-          timing_exponent: 0.40789333992538523
-          exercise_volume_ml_per_met: -3.4331615370696773
-        evaluations: 34
+          stressed_volume_ml: 1049.0838483775199
+          E_lv_min: 0.07531841796232817
+          R_par: 0.024206889948524494
+          T_pwb_1s: 0.9209966439797868
+          timing_exponent: 0.4112104280872459
+          exercise_volume_ml_per_met: -3.7710355887284535
+        evaluations: 52
       '4':
         values:
-          stressed_volume_ml: 1056.042086781501
-          E_lv_min: 0.07101643958626118
-          R_par: 0.025592492636851677
-          T_pwb_1s: 0.9120367926349013
-          timing_exponent: 0.41105578825555206
-          exercise_volume_ml_per_met: -5.573639639466591
-        evaluations: 95
+          stressed_volume_ml: 1053.9387668126526
+          E_lv_min: 0.07097916037033153
+          R_par: 0.02528476041923967
+          T_pwb_1s: 0.9119988974305314
+          timing_exponent: 0.408041066431008
+          exercise_volume_ml_per_met: -4.959101939598895
+        evaluations: 51
       '6':
         values:
-          stressed_volume_ml: 1057.711964300389
-          E_lv_min: 0.07259355138501287
-          R_par: 0.025688527772383483
-          T_pwb_1s: 0.915354902855921
-          timing_exponent: 0.4195286610555366
-          exercise_volume_ml_per_met: -5.9707252786003755
-        evaluations: 31
+          stressed_volume_ml: 1058.8302936367215
+          E_lv_min: 0.07251335276312831
+          R_par: 0.025565710504054897
+          T_pwb_1s: 0.915327039854786
+          timing_exponent: 0.42174277782780734
+          exercise_volume_ml_per_met: -6.407028878782389
+        evaluations: 42
       '8':
         values:
-          stressed_volume_ml: 1054.2277568840886
-          E_lv_min: 0.0726930946009638
-          R_par: 0.025675573825437673
-          T_pwb_1s: 0.9173195001971066
-          timing_exponent: 0.38716680399725545
-          exercise_volume_ml_per_met: -5.0629702990499945
-        evaluations: 45
+          stressed_volume_ml: 1051.9081706010438
+          E_lv_min: 0.07265221873439658
+          R_par: 0.025919992582653144
+          T_pwb_1s: 0.9173266888994733
+          timing_exponent: 0.38667815577017084
+          exercise_volume_ml_per_met: -4.242680387242436
+        evaluations: 38
     twin_of: F
   G:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state
     n_free: 4
     values:
-      stressed_volume_ml: 1049.0679161860999
-      E_lv_min: 0.07193475394625119
-      R_par: 0.028042786673916603
-      T_pwb_1s: 0.9148856904086371
+      stressed_volume_ml: 1049.160588788568
+      E_lv_min: 0.07192166910985757
+      R_par: 0.027646875393515305
+      T_pwb_1s: 0.9142700976773184
     in_sample:
-      rms_percent: 3.8684082130533293
-      max_abs_percent: 14.606043299907967
+      rms_percent: 3.8765658222354644
+      max_abs_percent: 15.107632232869738
       within_5: 56
-      within_10: 62
+      within_10: 61
       entries: 64
     in_sample_trends:
-      P_sas_syst: 46.608704899907
-      P_sas_dias: 24.013164505432115
-      CO: 170.36578772278736
+      P_sas_syst: 46.507571329797685
+      P_sas_dias: 23.937476637187416
+      CO: 170.14297844437198
     cv:
-      rms_percent: 5.22519807379978
-      max_abs_percent: 19.01618698225778
+      rms_percent: 5.2142011815504965
+      max_abs_percent: 18.962267244662435
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.6531390633616
-          E_lv_min: 0.07889121211723271
-          R_par: 0.02417424571209823
-          T_pwb_1s: 0.9223772160379725
-        evaluations: 28
+          stressed_volume_ml: 1053.6810996412796
+          E_lv_min: 0.0788568675459596
+          R_par: 0.023901103937999796
+          T_pwb_1s: 0.922345894455104
+        evaluations: 26
       '4':
         values:
-          stressed_volume_ml: 1050.5617116165229
-          E_lv_min: 0.07118012878554307
-          R_par: 0.02773232195475271
-          T_pwb_1s: 0.9095051761541213
-        evaluations: 47
+          stressed_volume_ml: 1050.6689150082993
+          E_lv_min: 0.07136492567335993
+          R_par: 0.028037440365456367
+          T_pwb_1s: 0.9095957246700144
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1050.9978519062724
-          E_lv_min: 0.07253527409222571
-          R_par: 0.02781666521133782
-          T_pwb_1s: 0.9139043269786534
-        evaluations: 49
+          stressed_volume_ml: 1051.054208546265
+          E_lv_min: 0.07260222269654881
+          R_par: 0.027674624959463445
+          T_pwb_1s: 0.9139323862386735
+        evaluations: 32
       '8':
         values:
-          stressed_volume_ml: 1052.102064589558
-          E_lv_min: 0.07394072647912724
-          R_par: 0.02616781021573166
-          T_pwb_1s: 0.9179656652067196
-        evaluations: 44
+          stressed_volume_ml: 1051.6571704626178
+          E_lv_min: 0.07371667286699568
+          R_par: 0.026406283614545924
+          T_pwb_1s: 0.9178968892392747
+        evaluations: 39
   G-mean:
     description: k = 0.5 fixed, k_a = 0, exercise volume from the initial state; durations
       from the running-mean RR
     n_free: 4
     values:
-      stressed_volume_ml: 1049.0679161860999
-      E_lv_min: 0.07193475394625119
-      R_par: 0.028042786673916603
-      T_pwb_1s: 0.9148856904086371
+      stressed_volume_ml: 1049.160588788568
+      E_lv_min: 0.07192166910985757
+      R_par: 0.027646875393515305
+      T_pwb_1s: 0.9142700976773184
     in_sample:
-      rms_percent: 3.8684082130533293
-      max_abs_percent: 14.606043299907967
+      rms_percent: 3.8765658222354644
+      max_abs_percent: 15.107632232869738
       within_5: 56
-      within_10: 62
+      within_10: 61
       entries: 64
     in_sample_trends:
-      P_sas_syst: 46.608704899907
-      P_sas_dias: 24.013164505432115
-      CO: 170.36578772278736
+      P_sas_syst: 46.507571329797685
+      P_sas_dias: 23.937476637187416
+      CO: 170.14297844437198
     cv:
-      rms_percent: 5.22519807379978
-      max_abs_percent: 19.01618698225778
+      rms_percent: 5.2142011815504965
+      max_abs_percent: 18.962267244662435
       within_5: 55
       within_10: 60
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1053.6531390633616
-          E_lv_min: 0.07889121211723271
-          R_par: 0.02417424571209823
-          T_pwb_1s: 0.9223772160379725
-        evaluations: 28
+          stressed_volume_ml: 1053.6810996412796
+          E_lv_min: 0.0788568675459596
+          R_par: 0.023901103937999796
+          T_pwb_1s: 0.922345894455104
+        evaluations: 26
       '4':
         values:
-          stressed_volume_ml: 1050.5617116165229
-          E_lv_min: 0.07118012878554307
-          R_par: 0.02773232195475271
-          T_pwb_1s: 0.9095051761541213
-        evaluations: 47
+          stressed_volume_ml: 1050.6689150082993
+          E_lv_min: 0.07136492567335993
+          R_par: 0.028037440365456367
+          T_pwb_1s: 0.9095957246700144
+        evaluations: 65
       '6':
         values:
-          stressed_volume_ml: 1050.9978519062724
-          E_lv_min: 0.07253527409222571
-          R_par: 0.02781666521133782
-          T_pwb_1s: 0.9139043269786534
-        evaluations: 49
+          stressed_volume_ml: 1051.054208546265
+          E_lv_min: 0.07260222269654881
+          R_par: 0.027674624959463445
+          T_pwb_1s: 0.9139323862386735
+        evaluations: 32
       '8':
         values:
-          stressed_volume_ml: 1052.102064589558
-          E_lv_min: 0.07394072647912724
-          R_par: 0.02616781021573166
-          T_pwb_1s: 0.9179656652067196
-        evaluations: 44
+          stressed_volume_ml: 1051.6571704626178
+          E_lv_min: 0.07371667286699568
+          R_par: 0.026406283614545924
+          T_pwb_1s: 0.9178968892392747
+        evaluations: 39
     twin_of: G
   H:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds
     n_free: 6
     values:
-      stressed_volume_ml: 1056.9722201446389
-      E_lv_min: 0.07362856170537822
-      R_par: 0.024633314141281573
-      T_pwb_1s: 0.9126778255773528
-      timing_exponent: 0.39556938135054076
-      atrial_timing_exponent: 0.13856573384293525
+      stressed_volume_ml: 1056.0539023182062
+      E_lv_min: 0.07289452453948224
+      R_par: 0.02506480106104456
+      T_pwb_1s: 0.9144692582774537
+      timing_exponent: 0.39910452125391266
+      atrial_timing_exponent: 0.07401195726749006
     in_sample:
-      rms_percent: 3.413884940420425
-      max_abs_percent: 14.17714833723236
-      within_5: 61
-      within_10: 63
+      rms_percent: 3.4021783044000453
+      max_abs_percent: 13.503582425994898
+      within_5: 60
+      within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.29235446162003
-      P_sas_dias: 22.28957419396118
-      CO: 163.85699318090917
+      P_sas_syst: 41.68086475900657
+      P_sas_dias: 21.73953486511717
+      CO: 162.52409203555752
     cv:
-      rms_percent: 4.7683410388267315
-      max_abs_percent: 14.999861874466024
+      rms_percent: 4.70480867008727
+      max_abs_percent: 15.765184260970845
       within_5: 55
       within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.2121343655292
-          E_lv_min: 0.07553049016190534
-          R_par: 0.02390479160939759
-          T_pwb_1s: 0.9207628008508355
-          timing_exponent: 0.4168304274136649
-          atrial_timing_exponent: 0.001242676853230711
-        evaluations: 43
+          stressed_volume_ml: 1056.6596998610114
+          E_lv_min: 0.07465501200759578
+          R_par: 0.02409005554593709
+          T_pwb_1s: 0.9198913157705398
+          timing_exponent: 0.41430518202013217
+          atrial_timing_exponent: 5.757429311511672e-05
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1055.9964926435964
-          E_lv_min: 0.07098540785168041
-          R_par: 0.025517974810921606
-          T_pwb_1s: 0.9120840391467572
-          timing_exponent: 0.4121769405718233
-          atrial_timing_exponent: 0.0007097165186469329
-        evaluations: 125
+          stressed_volume_ml: 1056.494696972101
+          E_lv_min: 0.07057669227540848
+          R_par: 0.025999677936082318
+          T_pwb_1s: 0.910840803956405
+          timing_exponent: 0.41366693289666673
+          atrial_timing_exponent: 0.0011580337141556321
+        evaluations: 116
       '6':
         values:
-          stressed_volume_ml: 1055.7763911512764
-          E_lv_min: 0.07249170250785686
-          R_par: 0.025653170607549677
-          T_pwb_1s: 0.9149126514289189
-          timing_exponent: 0.4155016825891109
-          atrial_timing_exponent: 0.01518853702141283
-        evaluations: 73
+          stressed_volume_ml: 1056.0862992132538
+          E_lv_min: 0.07259092793575982
+          R_par: 0.02537456178368646
+          T_pwb_1s: 0.9144133261541042
+          timing_exponent: 0.4108776455422788
+          atrial_timing_exponent: 0.035756074685035645
+        evaluations: 81
       '8':
         values:
-          stressed_volume_ml: 1055.5987889776122
-          E_lv_min: 0.07596400215110316
-          R_par: 0.024172565474166994
-          T_pwb_1s: 0.9059540981167189
-          timing_exponent: 0.4653998029160626
-          atrial_timing_exponent: 0.3940937692889857
-        evaluations: 51
+          stressed_volume_ml: 1055.7239335927925
+          E_lv_min: 0.07576951546889488
+          R_par: 0.024225253317612952
+          T_pwb_1s: 0.9066779546072342
+          timing_exponent: 0.45451732784310606
+          atrial_timing_exponent: 0.3757199110352415
+        evaluations: 52
   H-mean:
     description: k fitted, P-wave lead ~ RR^k_a (k_a fitted), P-wave width fixed in
       seconds; durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1056.9722201446389
-      E_lv_min: 0.07362856170537822
-      R_par: 0.024633314141281573
-      T_pwb_1s: 0.9126778255773528
-      timing_exponent: 0.39556938135054076
-      atrial_timing_exponent: 0.13856573384293525
+      stressed_volume_ml: 1056.0539023182062
+      E_lv_min: 0.07289452453948224
+      R_par: 0.02506480106104456
+      T_pwb_1s: 0.9144692582774537
+      timing_exponent: 0.39910452125391266
+      atrial_timing_exponent: 0.07401195726749006
     in_sample:
-      rms_percent: 3.413884940420425
-      max_abs_percent: 14.17714833723236
-      within_5: 61
-      within_10: 63
+      rms_percent: 3.4021783044000453
+      max_abs_percent: 13.503582425994898
+      within_5: 60
+      within_10: 62
       entries: 64
     in_sample_trends:
-      P_sas_syst: 42.29235446162003
-      P_sas_dias: 22.28957419396118
-      CO: 163.85699318090917
+      P_sas_syst: 41.68086475900657
+      P_sas_dias: 21.73953486511717
+      CO: 162.52409203555752
     cv:
-      rms_percent: 4.7683410388267315
-      max_abs_percent: 14.999861874466024
+      rms_percent: 4.70480867008727
+      max_abs_percent: 15.765184260970845
       within_5: 55
       within_10: 58
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1057.2121343655292
-          E_lv_min: 0.07553049016190534
-          R_par: 0.02390479160939759
-          T_pwb_1s: 0.9207628008508355
-          timing_exponent: 0.4168304274136649
-          atrial_timing_exponent: 0.001242676853230711
-        evaluations: 43
+          stressed_volume_ml: 1056.6596998610114
+          E_lv_min: 0.07465501200759578
+          R_par: 0.02409005554593709
+          T_pwb_1s: 0.9198913157705398
+          timing_exponent: 0.41430518202013217
+          atrial_timing_exponent: 5.757429311511672e-05
+        evaluations: 29
       '4':
         values:
-          stressed_volume_ml: 1055.9964926435964
-          E_lv_min: 0.07098540785168041
-          R_par: 0.025517974810921606
-          T_pwb_1s: 0.9120840391467572
-          timing_exponent: 0.4121769405718233
-          atrial_timing_exponent: 0.0007097165186469329
-        evaluations: 125
+          stressed_volume_ml: 1056.494696972101
+          E_lv_min: 0.07057669227540848
+          R_par: 0.025999677936082318
+          T_pwb_1s: 0.910840803956405
+          timing_exponent: 0.41366693289666673
+          atrial_timing_exponent: 0.0011580337141556321
+        evaluations: 116
       '6':
         values:
-          stressed_volume_ml: 1055.7763911512764
-          E_lv_min: 0.07249170250785686
-          R_par: 0.025653170607549677
-          T_pwb_1s: 0.9149126514289189
-          timing_exponent: 0.4155016825891109
-          atrial_timing_exponent: 0.01518853702141283
-        evaluations: 73
+          stressed_volume_ml: 1056.0862992132538
+          E_lv_min: 0.07259092793575982
+          R_par: 0.02537456178368646
+          T_pwb_1s: 0.9144133261541042
+          timing_exponent: 0.4108776455422788
+          atrial_timing_exponent: 0.035756074685035645
+        evaluations: 81
       '8':
         values:
-          stressed_volume_ml: 1055.5987889776122
-          E_lv_min: 0.07596400215110316
-          R_par: 0.024172565474166994
-          T_pwb_1s: 0.9059540981167189
-          timing_exponent: 0.4653998029160626
-          atrial_timing_exponent: 0.3940937692889857
-        evaluations: 51
+          stressed_volume_ml: 1055.7239335927925
+          E_lv_min: 0.07576951546889488
+          R_par: 0.024225253317612952
+          T_pwb_1s: 0.9066779546072342
+          timing_exponent: 0.45451732784310606
+          atrial_timing_exponent: 0.3757199110352415
+        evaluations: 52
     twin_of: H
   I:
     description: C + the mitral flow coefficient CQ_mi fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1055.8461262914238
-      E_lv_min: 0.07388142445774619
-      R_par: 0.023461270049536683
-      T_pwb_1s: 0.9163007733822273
-      timing_exponent: 0.5529567766358324
-      CQ_mi: 267.1441227891279
+      stressed_volume_ml: 1055.7122217294775
+      E_lv_min: 0.07383658148205183
+      R_par: 0.02339603935177395
+      T_pwb_1s: 0.9161981429443492
+      timing_exponent: 0.5550546105394926
+      CQ_mi: 267.1785986150835
     in_sample:
-      rms_percent: 2.4597326900976966
-      max_abs_percent: 5.405305633420776
-      within_5: 60
+      rms_percent: 2.4585147238156666
+      max_abs_percent: 5.459291609281824
+      within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.90575752930621
-      P_sas_dias: 19.037763539230077
-      CO: 160.75435330290077
+      P_sas_syst: 41.99916204410765
+      P_sas_dias: 19.077584793089407
+      CO: 160.8880801604291
     cv:
-      rms_percent: 2.905261892647189
-      max_abs_percent: 10.818362751756617
+      rms_percent: 2.905694986412973
+      max_abs_percent: 10.821731296290348
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.6947433024827
-          E_lv_min: 0.07470994480807787
-          R_par: 0.023074688973703832
-          T_pwb_1s: 0.918176297169582
-          timing_exponent: 0.552902077831554
-          CQ_mi: 269.3691986327106
-        evaluations: 63
+          stressed_volume_ml: 1055.7480322066529
+          E_lv_min: 0.0747539448615824
+          R_par: 0.02311434696921987
+          T_pwb_1s: 0.9182373177350303
+          timing_exponent: 0.5508606668584508
+          CQ_mi: 270.5984709218302
+        evaluations: 56
       '4':
         values:
-          stressed_volume_ml: 1056.6261893185538
-          E_lv_min: 0.07312535408641398
-          R_par: 0.02286100827198997
-          T_pwb_1s: 0.9137595718087054
-          timing_exponent: 0.5457636948589727
-          CQ_mi: 275.25971011172464
-        evaluations: 79
+          stressed_volume_ml: 1056.6719496319238
+          E_lv_min: 0.0731729557045458
+          R_par: 0.022816275836343533
+          T_pwb_1s: 0.9137704971849375
+          timing_exponent: 0.5460607191348441
+          CQ_mi: 275.2289554290927
+        evaluations: 54
       '6':
         values:
-          stressed_volume_ml: 1056.2289367451835
-          E_lv_min: 0.07410388526476812
-          R_par: 0.023497133634365397
-          T_pwb_1s: 0.9160452818163394
-          timing_exponent: 0.5659139752040033
-          CQ_mi: 265.5547302537486
-        evaluations: 52
+          stressed_volume_ml: 1056.6113597235037
+          E_lv_min: 0.07421781984304822
+          R_par: 0.023378211395932023
+          T_pwb_1s: 0.9161441940550437
+          timing_exponent: 0.5605467607968074
+          CQ_mi: 266.1245887664104
+        evaluations: 33
       '8':
         values:
-          stressed_volume_ml: 1055.0751487888597
-          E_lv_min: 0.07388036677924201
-          R_par: 0.023647067284980894
-          T_pwb_1s: 0.9162257181107051
-          timing_exponent: 0.5475313302301124
-          CQ_mi: 264.55296256926243
-        evaluations: 49
+          stressed_volume_ml: 1055.0110257417916
+          E_lv_min: 0.07389164094025347
+          R_par: 0.023447495805388435
+          T_pwb_1s: 0.9161548194021699
+          timing_exponent: 0.553206965443656
+          CQ_mi: 262.2384243569538
+        evaluations: 42
   I-mean:
     description: C + the mitral flow coefficient CQ_mi fitted; durations from the
       running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1055.8461262914238
-      E_lv_min: 0.07388142445774619
-      R_par: 0.023461270049536683
-      T_pwb_1s: 0.9163007733822273
-      timing_exponent: 0.5529567766358324
-      CQ_mi: 267.1441227891279
+      stressed_volume_ml: 1055.7122217294775
+      E_lv_min: 0.07383658148205183
+      R_par: 0.02339603935177395
+      T_pwb_1s: 0.9161981429443492
+      timing_exponent: 0.5550546105394926
+      CQ_mi: 267.1785986150835
     in_sample:
-      rms_percent: 2.4597326900976966
-      max_abs_percent: 5.405305633420776
-      within_5: 60
+      rms_percent: 2.4585147238156666
+      max_abs_percent: 5.459291609281824
+      within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 41.90575752930621
-      P_sas_dias: 19.037763539230077
-      CO: 160.75435330290077
+      P_sas_syst: 41.99916204410765
+      P_sas_dias: 19.077584793089407
+      CO: 160.8880801604291
     cv:
-      rms_percent: 2.905261892647189
-      max_abs_percent: 10.818362751756617
+      rms_percent: 2.905694986412973
+      max_abs_percent: 10.821731296290348
       within_5: 60
       within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.6947433024827
-          E_lv_min: 0.07470994480807787
-          R_par: 0.023074688973703832
-          T_pwb_1s: 0.918176297169582
-          timing_exponent: 0.552902077831554
-          CQ_mi: 269.3691986327106
-        evaluations: 63
+          stressed_volume_ml: 1055.7480322066529
+          E_lv_min: 0.0747539448615824
+          R_par: 0.02311434696921987
+          T_pwb_1s: 0.9182373177350303
+          timing_exponent: 0.5508606668584508
+          CQ_mi: 270.5984709218302
+        evaluations: 56
       '4':
         values:
-          stressed_volume_ml: 1056.6261893185538
-          E_lv_min: 0.07312535408641398
-          R_par: 0.02286100827198997
-          T_pwb_1s: 0.9137595718087054
-          timing_exponent: 0.5457636948589727
-          CQ_mi: 275.25971011172464
-        evaluations: 79
+          stressed_volume_ml: 1056.6719496319238
+          E_lv_min: 0.0731729557045458
+          R_par: 0.022816275836343533
+          T_pwb_1s: 0.9137704971849375
+          timing_exponent: 0.5460607191348441
+          CQ_mi: 275.2289554290927
+        evaluations: 54
       '6':
         values:
-          stressed_volume_ml: 1056.2289367451835
-          E_lv_min: 0.07410388526476812
-          R_par: 0.023497133634365397
-          T_pwb_1s: 0.9160452818163394
-          timing_exponent: 0.5659139752040033
-          CQ_mi: 265.5547302537486
-        evaluations: 52
+          stressed_volume_ml: 1056.6113597235037
+          E_lv_min: 0.07421781984304822
+          R_par: 0.023378211395932023
+          T_pwb_1s: 0.9161441940550437
+          timing_exponent: 0.5605467607968074
+          CQ_mi: 266.1245887664104
+        evaluations: 33
       '8':
         values:
-          stressed_volume_ml: 1055.0751487888597
-          E_lv_min: 0.07388036677924201
-          R_par: 0.023647067284980894
-          T_pwb_1s: 0.9162257181107051
-          timing_exponent: 0.5475313302301124
-          CQ_mi: 264.55296256926243
-        evaluations: 49
+          stressed_volume_ml: 1055.0110257417916
+          E_lv_min: 0.07389164094025347
+          R_par: 0.023447495805388435
+          T_pwb_1s: 0.9161548194021699
+          timing_exponent: 0.553206965443656
+          CQ_mi: 262.2384243569538
+        evaluations: 42
     twin_of: I
   J:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1051.532465955301
-      E_lv_min: 0.0703226889178796
-      R_par: 0.02673262823424677
-      T_pwb_1s: 0.901747485484922
-      timing_exponent: 0.4724309222798965
-      K_f_mi: 95.705436800021
+      stressed_volume_ml: 1051.525113258357
+      E_lv_min: 0.07031462989589754
+      R_par: 0.026652517754387903
+      T_pwb_1s: 0.9018094681513198
+      timing_exponent: 0.47151809461524297
+      K_f_mi: 95.57702799564531
     in_sample:
-      rms_percent: 1.8027604396823629
-      max_abs_percent: 4.495189167215097
+      rms_percent: 1.8046311622418985
+      max_abs_percent: 4.485369358286961
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.217320839734995
-      P_sas_dias: 21.884440843653774
-      CO: 163.88117223533598
+      P_sas_syst: 43.17545038140078
+      P_sas_dias: 21.85792161465192
+      CO: 163.82121560102735
     cv:
-      rms_percent: 2.0618204108314098
-      max_abs_percent: 5.294718616145255
+      rms_percent: 2.0514060412708437
+      max_abs_percent: 5.24291561783623
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.3371902608546
-          E_lv_min: 0.07127695810852414
-          R_par: 0.026483201215193094
-          T_pwb_1s: 0.9026221535134646
-          timing_exponent: 0.49917613874777095
-          K_f_mi: 99.23076274769942
+          stressed_volume_ml: 1049.3169471563433
+          E_lv_min: 0.0712856206036955
+          R_par: 0.02648198263326711
+          T_pwb_1s: 0.9025509027526118
+          timing_exponent: 0.5000642725153285
+          K_f_mi: 99.42262584549181
         evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.3384589406023
-          E_lv_min: 0.07045654252103044
-          R_par: 0.02620532710240477
-          T_pwb_1s: 0.9022271921792939
-          timing_exponent: 0.46573276980184525
-          K_f_mi: 91.9827652580338
-        evaluations: 46
+          stressed_volume_ml: 1052.2756768881277
+          E_lv_min: 0.07047371519622503
+          R_par: 0.026271398280480914
+          T_pwb_1s: 0.9021672539801744
+          timing_exponent: 0.46696461023715763
+          K_f_mi: 92.06453306579161
+        evaluations: 39
       '6':
         values:
-          stressed_volume_ml: 1052.3127384878667
-          E_lv_min: 0.07003438906538842
-          R_par: 0.0268089165324614
-          T_pwb_1s: 0.899955071956647
-          timing_exponent: 0.4673505061626686
-          K_f_mi: 98.60355144729121
-        evaluations: 58
+          stressed_volume_ml: 1052.2958199999214
+          E_lv_min: 0.0700251732110918
+          R_par: 0.02680043572038245
+          T_pwb_1s: 0.8999026335829536
+          timing_exponent: 0.46751622642270657
+          K_f_mi: 98.67537886901857
+        evaluations: 41
       '8':
         values:
-          stressed_volume_ml: 1051.4837364218079
-          E_lv_min: 0.07066009558819632
-          R_par: 0.027126082841887392
-          T_pwb_1s: 0.9014760188606956
-          timing_exponent: 0.5172228701337134
-          K_f_mi: 97.30755570506247
-        evaluations: 35
+          stressed_volume_ml: 1051.5122092469196
+          E_lv_min: 0.0706405908390044
+          R_par: 0.02712158827696227
+          T_pwb_1s: 0.901522260516841
+          timing_exponent: 0.5142566489552259
+          K_f_mi: 97.16423998394002
+        evaluations: 65
   J-mean:
     description: C + the mitral friction coefficient K_f_mi fitted (closing speed);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1051.532465955301
-      E_lv_min: 0.0703226889178796
-      R_par: 0.02673262823424677
-      T_pwb_1s: 0.901747485484922
-      timing_exponent: 0.4724309222798965
-      K_f_mi: 95.705436800021
+      stressed_volume_ml: 1051.525113258357
+      E_lv_min: 0.07031462989589754
+      R_par: 0.026652517754387903
+      T_pwb_1s: 0.9018094681513198
+      timing_exponent: 0.47151809461524297
+      K_f_mi: 95.57702799564531
     in_sample:
-      rms_percent: 1.8027604396823629
-      max_abs_percent: 4.495189167215097
+      rms_percent: 1.8046311622418985
+      max_abs_percent: 4.485369358286961
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.217320839734995
-      P_sas_dias: 21.884440843653774
-      CO: 163.88117223533598
+      P_sas_syst: 43.17545038140078
+      P_sas_dias: 21.85792161465192
+      CO: 163.82121560102735
     cv:
-      rms_percent: 2.0618204108314098
-      max_abs_percent: 5.294718616145255
+      rms_percent: 2.0514060412708437
+      max_abs_percent: 5.24291561783623
       within_5: 63
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.3371902608546
-          E_lv_min: 0.07127695810852414
-          R_par: 0.026483201215193094
-          T_pwb_1s: 0.9026221535134646
-          timing_exponent: 0.49917613874777095
-          K_f_mi: 99.23076274769942
+          stressed_volume_ml: 1049.3169471563433
+          E_lv_min: 0.0712856206036955
+          R_par: 0.02648198263326711
+          T_pwb_1s: 0.9025509027526118
+          timing_exponent: 0.5000642725153285
+          K_f_mi: 99.42262584549181
         evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.3384589406023
-          E_lv_min: 0.07045654252103044
-          R_par: 0.02620532710240477
-          T_pwb_1s: 0.9022271921792939
-          timing_exponent: 0.46573276980184525
-          K_f_mi: 91.9827652580338
-        evaluations: 46
+          stressed_volume_ml: 1052.2756768881277
+          E_lv_min: 0.07047371519622503
+          R_par: 0.026271398280480914
+          T_pwb_1s: 0.9021672539801744
+          timing_exponent: 0.46696461023715763
+          K_f_mi: 92.06453306579161
+        evaluations: 39
       '6':
         values:
-          stressed_volume_ml: 1052.3127384878667
-          E_lv_min: 0.07003438906538842
-          R_par: 0.0268089165324614
-          T_pwb_1s: 0.899955071956647
-          timing_exponent: 0.4673505061626686
-          K_f_mi: 98.60355144729121
-        evaluations: 58
+          stressed_volume_ml: 1052.2958199999214
+          E_lv_min: 0.0700251732110918
+          R_par: 0.02680043572038245
+          T_pwb_1s: 0.8999026335829536
+          timing_exponent: 0.46751622642270657
+          K_f_mi: 98.67537886901857
+        evaluations: 41
       '8':
         values:
-          stressed_volume_ml: 1051.4837364218079
-          E_lv_min: 0.07066009558819632
-          R_par: 0.027126082841887392
-          T_pwb_1s: 0.9014760188606956
-          timing_exponent: 0.5172228701337134
-          K_f_mi: 97.30755570506247
-        evaluations: 35
+          stressed_volume_ml: 1051.5122092469196
+          E_lv_min: 0.0706405908390044
+          R_par: 0.02712158827696227
+          T_pwb_1s: 0.901522260516841
+          timing_exponent: 0.5142566489552259
+          K_f_mi: 97.16423998394002
+        evaluations: 65
     twin_of: J
   K:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed)
     n_free: 6
     values:
-      stressed_volume_ml: 1050.865768497937
-      E_lv_min: 0.07041276646217726
-      R_par: 0.026634950120997612
-      T_pwb_1s: 0.9048758700048507
-      timing_exponent: 0.46556352793473577
-      K_p_mi: 4095.5076257154387
+      stressed_volume_ml: 1050.9231975680175
+      E_lv_min: 0.07042439759559857
+      R_par: 0.026465465127435195
+      T_pwb_1s: 0.9048869284969411
+      timing_exponent: 0.4651103003759407
+      K_p_mi: 4094.4370160376902
     in_sample:
-      rms_percent: 1.8720729886229246
-      max_abs_percent: 4.316260198402455
+      rms_percent: 1.872865596889822
+      max_abs_percent: 4.313802148010182
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.10585996893399
-      P_sas_dias: 21.87434178502898
-      CO: 163.879081471101
+      P_sas_syst: 43.08856151673408
+      P_sas_dias: 21.8548709162516
+      CO: 163.85909007589566
     cv:
-      rms_percent: 2.3184093862709365
-      max_abs_percent: 6.985107379658806
+      rms_percent: 2.333134076779269
+      max_abs_percent: 6.928604080964451
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.0776995266579
-          E_lv_min: 0.0721978597561724
-          R_par: 0.02606789457189037
-          T_pwb_1s: 0.9067566942103117
-          timing_exponent: 0.4975699230918914
-          K_p_mi: 3972.7716698135123
-        evaluations: 56
+          stressed_volume_ml: 1049.0541722767036
+          E_lv_min: 0.07219384665663708
+          R_par: 0.026113930094632015
+          T_pwb_1s: 0.9067109971693701
+          timing_exponent: 0.49797242921023627
+          K_p_mi: 3972.1824593287165
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.1176625095572
-          E_lv_min: 0.07058817418493736
-          R_par: 0.02604640696522476
-          T_pwb_1s: 0.904572130192963
-          timing_exponent: 0.4600971848533088
-          K_p_mi: 4231.701213517672
-        evaluations: 29
+          stressed_volume_ml: 1052.1681140549126
+          E_lv_min: 0.07057204494096218
+          R_par: 0.026045333671827906
+          T_pwb_1s: 0.9046450316599597
+          timing_exponent: 0.4588963965220241
+          K_p_mi: 4245.876446814541
+        evaluations: 79
       '6':
         values:
-          stressed_volume_ml: 1051.4363561524738
-          E_lv_min: 0.07009769882008396
-          R_par: 0.026641328761779555
-          T_pwb_1s: 0.9044817873947395
-          timing_exponent: 0.45837689546217525
-          K_p_mi: 4063.730178799154
-        evaluations: 36
+          stressed_volume_ml: 1051.4231870183955
+          E_lv_min: 0.07007525752438162
+          R_par: 0.02675758981012473
+          T_pwb_1s: 0.9044140009499237
+          timing_exponent: 0.4579101713993019
+          K_p_mi: 4058.5806719936604
+        evaluations: 71
       '8':
         values:
-          stressed_volume_ml: 1051.1621802397678
-          E_lv_min: 0.07064031461224766
-          R_par: 0.027106141895541978
-          T_pwb_1s: 0.9028928176967717
-          timing_exponent: 0.5138187491968095
-          K_p_mi: 3942.7168194295377
-        evaluations: 57
+          stressed_volume_ml: 1051.1697224153932
+          E_lv_min: 0.07066999455212856
+          R_par: 0.02710925159001086
+          T_pwb_1s: 0.9028710787525422
+          timing_exponent: 0.5154295074294339
+          K_p_mi: 3940.585476261622
+        evaluations: 59
   K-mean:
     description: C + the mitral pressure-force coefficient K_p_mi fitted (closing
       speed); durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1050.865768497937
-      E_lv_min: 0.07041276646217726
-      R_par: 0.026634950120997612
-      T_pwb_1s: 0.9048758700048507
-      timing_exponent: 0.46556352793473577
-      K_p_mi: 4095.5076257154387
+      stressed_volume_ml: 1050.9231975680175
+      E_lv_min: 0.07042439759559857
+      R_par: 0.026465465127435195
+      T_pwb_1s: 0.9048869284969411
+      timing_exponent: 0.4651103003759407
+      K_p_mi: 4094.4370160376902
     in_sample:
-      rms_percent: 1.8720729886229246
-      max_abs_percent: 4.316260198402455
+      rms_percent: 1.872865596889822
+      max_abs_percent: 4.313802148010182
       within_5: 64
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 43.10585996893399
-      P_sas_dias: 21.87434178502898
-      CO: 163.879081471101
+      P_sas_syst: 43.08856151673408
+      P_sas_dias: 21.8548709162516
+      CO: 163.85909007589566
     cv:
-      rms_percent: 2.3184093862709365
-      max_abs_percent: 6.985107379658806
+      rms_percent: 2.333134076779269
+      max_abs_percent: 6.928604080964451
       within_5: 61
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1049.0776995266579
-          E_lv_min: 0.0721978597561724
-          R_par: 0.02606789457189037
-          T_pwb_1s: 0.9067566942103117
-          timing_exponent: 0.4975699230918914
-          K_p_mi: 3972.7716698135123
-        evaluations: 56
+          stressed_volume_ml: 1049.0541722767036
+          E_lv_min: 0.07219384665663708
+          R_par: 0.026113930094632015
+          T_pwb_1s: 0.9067109971693701
+          timing_exponent: 0.49797242921023627
+          K_p_mi: 3972.1824593287165
+        evaluations: 43
       '4':
         values:
-          stressed_volume_ml: 1052.1176625095572
-          E_lv_min: 0.07058817418493736
-          R_par: 0.02604640696522476
-          T_pwb_1s: 0.904572130192963
-          timing_exponent: 0.4600971848533088
-          K_p_mi: 4231.701213517672
-        evaluations: 29
+          stressed_volume_ml: 1052.1681140549126
+          E_lv_min: 0.07057204494096218
+          R_par: 0.026045333671827906
+          T_pwb_1s: 0.9046450316599597
+          timing_exponent: 0.4588963965220241
+          K_p_mi: 4245.876446814541
+        evaluations: 79
       '6':
         values:
-          stressed_volume_ml: 1051.4363561524738
-          E_lv_min: 0.07009769882008396
-          R_par: 0.026641328761779555
-          T_pwb_1s: 0.9044817873947395
-          timing_exponent: 0.45837689546217525
-          K_p_mi: 4063.730178799154
-        evaluations: 36
+          stressed_volume_ml: 1051.4231870183955
+          E_lv_min: 0.07007525752438162
+          R_par: 0.02675758981012473
+          T_pwb_1s: 0.9044140009499237
+          timing_exponent: 0.4579101713993019
+          K_p_mi: 4058.5806719936604
+        evaluations: 71
       '8':
         values:
-          stressed_volume_ml: 1051.1621802397678
-          E_lv_min: 0.07064031461224766
-          R_par: 0.027106141895541978
-          T_pwb_1s: 0.9028928176967717
-          timing_exponent: 0.5138187491968095
-          K_p_mi: 3942.7168194295377
-        evaluations: 57
+          stressed_volume_ml: 1051.1697224153932
+          E_lv_min: 0.07066999455212856
+          R_par: 0.02710925159001086
+          T_pwb_1s: 0.9028710787525422
+          timing_exponent: 0.5154295074294339
+          K_p_mi: 3940.585476261622
+        evaluations: 59
     twin_of: K
   L:
     description: C + the ventricular relaxation duration T_vrp_1s fitted
     n_free: 6
     values:
-      stressed_volume_ml: 1051.6494185420938
-      E_lv_min: 0.07169620021959021
-      R_par: 0.024961940276135425
-      T_pwb_1s: 0.9135965049011481
-      timing_exponent: 0.5987885162168086
-      T_vrp_1s: 0.22614893840721637
+      stressed_volume_ml: 1051.5580779839465
+      E_lv_min: 0.07158654522135144
+      R_par: 0.025109126000884052
+      T_pwb_1s: 0.9135729408060239
+      timing_exponent: 0.5954380442717608
+      T_vrp_1s: 0.22498852195884247
     in_sample:
-      rms_percent: 2.5679395454283958
-      max_abs_percent: 8.536380277774125
+      rms_percent: 2.57072361199932
+      max_abs_percent: 8.442411662479387
       within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.09541146873881
-      P_sas_dias: 20.586659937685937
-      CO: 163.35582195227167
+      P_sas_syst: 43.98422183056443
+      P_sas_dias: 20.54452286849342
+      CO: 163.2035844463124
     cv:
-      rms_percent: 3.1177901796571486
-      max_abs_percent: 9.966940201079243
+      rms_percent: 3.1150865371788314
+      max_abs_percent: 10.024534785140272
       within_5: 59
-      within_10: 64
+      within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.7201918801313
-          E_lv_min: 0.07243290748149173
-          R_par: 0.024862403501190962
-          T_pwb_1s: 0.9140819925532835
-          timing_exponent: 0.673146745861717
-          T_vrp_1s: 0.24999999622460367
-        evaluations: 50
+          stressed_volume_ml: 1047.8628541728847
+          E_lv_min: 0.07235642540060863
+          R_par: 0.024780961564647562
+          T_pwb_1s: 0.9140347031269984
+          timing_exponent: 0.6718323274910377
+          T_vrp_1s: 0.24998385318786967
+        evaluations: 30
       '4':
         values:
-          stressed_volume_ml: 1052.9418366701075
-          E_lv_min: 0.07145621089789732
-          R_par: 0.024786953900661022
-          T_pwb_1s: 0.9112210736501645
-          timing_exponent: 0.583121690442326
-          T_vrp_1s: 0.2192126449611704
-        evaluations: 57
+          stressed_volume_ml: 1052.8696195972814
+          E_lv_min: 0.07144648183259694
+          R_par: 0.02481348101793797
+          T_pwb_1s: 0.9112158419573034
+          timing_exponent: 0.5849014132912781
+          T_vrp_1s: 0.2200820629674416
+        evaluations: 52
       '6':
         values:
-          stressed_volume_ml: 1053.1847252337652
-          E_lv_min: 0.0720547773768335
-          R_par: 0.025051899442537134
-          T_pwb_1s: 0.9139823308828305
-          timing_exponent: 0.5630329175571471
-          T_vrp_1s: 0.21078859425425434
-        evaluations: 72
+          stressed_volume_ml: 1052.9819546333258
+          E_lv_min: 0.07197349167185464
+          R_par: 0.02519352042075868
+          T_pwb_1s: 0.9139412389426358
+          timing_exponent: 0.5645775758883596
+          T_vrp_1s: 0.2111489127888179
+        evaluations: 70
       '8':
         values:
-          stressed_volume_ml: 1051.0160232353094
-          E_lv_min: 0.0725941404426367
-          R_par: 0.02538366459718751
-          T_pwb_1s: 0.9149172812770252
-          timing_exponent: 0.6404125229604949
-          T_vrp_1s: 0.22477538890858756
-        evaluations: 62
+          stressed_volume_ml: 1051.0412869399825
+          E_lv_min: 0.07255530065822753
+          R_par: 0.02550082427530076
+          T_pwb_1s: 0.9150202844008753
+          timing_exponent: 0.6299474866530896
+          T_vrp_1s: 0.2211497246913507
+        evaluations: 63
   L-mean:
     description: C + the ventricular relaxation duration T_vrp_1s fitted; durations
       from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1051.6494185420938
-      E_lv_min: 0.07169620021959021
-      R_par: 0.024961940276135425
-      T_pwb_1s: 0.9135965049011481
-      timing_exponent: 0.5987885162168086
-      T_vrp_1s: 0.22614893840721637
+      stressed_volume_ml: 1051.5580779839465
+      E_lv_min: 0.07158654522135144
+      R_par: 0.025109126000884052
+      T_pwb_1s: 0.9135729408060239
+      timing_exponent: 0.5954380442717608
+      T_vrp_1s: 0.22498852195884247
     in_sample:
-      rms_percent: 2.5679395454283958
-      max_abs_percent: 8.536380277774125
+      rms_percent: 2.57072361199932
+      max_abs_percent: 8.442411662479387
       within_5: 61
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.09541146873881
-      P_sas_dias: 20.586659937685937
-      CO: 163.35582195227167
+      P_sas_syst: 43.98422183056443
+      P_sas_dias: 20.54452286849342
+      CO: 163.2035844463124
     cv:
-      rms_percent: 3.1177901796571486
-      max_abs_percent: 9.966940201079243
+      rms_percent: 3.1150865371788314
+      max_abs_percent: 10.024534785140272
       within_5: 59
-      within_10: 64
+      within_10: 63
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1047.7201918801313
-          E_lv_min: 0.07243290748149173
-          R_par: 0.024862403501190962
-          T_pwb_1s: 0.9140819925532835
-          timing_exponent: 0.673146745861717
-          T_vrp_1s: 0.24999999622460367
-        evaluations: 50
+          stressed_volume_ml: 1047.8628541728847
+          E_lv_min: 0.07235642540060863
+          R_par: 0.024780961564647562
+          T_pwb_1s: 0.9140347031269984
+          timing_exponent: 0.6718323274910377
+          T_vrp_1s: 0.24998385318786967
+        evaluations: 30
       '4':
         values:
-          stressed_volume_ml: 1052.9418366701075
-          E_lv_min: 0.07145621089789732
-          R_par: 0.024786953900661022
-          T_pwb_1s: 0.9112210736501645
-          timing_exponent: 0.583121690442326
-          T_vrp_1s: 0.2192126449611704
-        evaluations: 57
+          stressed_volume_ml: 1052.8696195972814
+          E_lv_min: 0.07144648183259694
+          R_par: 0.02481348101793797
+          T_pwb_1s: 0.9112158419573034
+          timing_exponent: 0.5849014132912781
+          T_vrp_1s: 0.2200820629674416
+        evaluations: 52
       '6':
         values:
-          stressed_volume_ml: 1053.1847252337652
-          E_lv_min: 0.0720547773768335
-          R_par: 0.025051899442537134
-          T_pwb_1s: 0.9139823308828305
-          timing_exponent: 0.5630329175571471
-          T_vrp_1s: 0.21078859425425434
-        evaluations: 72
+          stressed_volume_ml: 1052.9819546333258
+          E_lv_min: 0.07197349167185464
+          R_par: 0.02519352042075868
+          T_pwb_1s: 0.9139412389426358
+          timing_exponent: 0.5645775758883596
+          T_vrp_1s: 0.2111489127888179
+        evaluations: 70
       '8':
         values:
-          stressed_volume_ml: 1051.0160232353094
-          E_lv_min: 0.0725941404426367
-          R_par: 0.02538366459718751
-          T_pwb_1s: 0.9149172812770252
-          timing_exponent: 0.6404125229604949
-          T_vrp_1s: 0.22477538890858756
-        evaluations: 62
+          stressed_volume_ml: 1051.0412869399825
+          E_lv_min: 0.07255530065822753
+          R_par: 0.02550082427530076
+          T_pwb_1s: 0.9150202844008753
+          timing_exponent: 0.6299474866530896
+          T_vrp_1s: 0.2211497246913507
+        evaluations: 63
     twin_of: L
   M:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C)
     n_free: 6
     values:
-      stressed_volume_ml: 1058.6280115655788
-      E_lv_min: 0.07273307183177097
-      R_par: 0.02517823061054498
-      T_pwb_1s: 0.8633015543761117
-      timing_exponent: 0.4785151636673886
-      T_pww_1s: 0.14937335284652514
+      stressed_volume_ml: 1058.595156680393
+      E_lv_min: 0.07266893590023518
+      R_par: 0.025220347965607508
+      T_pwb_1s: 0.8625868845514199
+      timing_exponent: 0.4796399403903711
+      T_pww_1s: 0.1499638936438061
     in_sample:
-      rms_percent: 2.167877874810101
-      max_abs_percent: 5.89074067814479
+      rms_percent: 2.16863656721832
+      max_abs_percent: 5.825677580736011
       within_5: 62
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.54215285659677
-      P_sas_dias: 22.997259889591337
-      CO: 166.110159897488
+      P_sas_syst: 44.576459979874805
+      P_sas_dias: 23.00924164966962
+      CO: 166.13840183906103
     cv:
-      rms_percent: 2.5595231084476406
-      max_abs_percent: 9.106504661813197
+      rms_percent: 2.5610294293853224
+      max_abs_percent: 9.001556573811854
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.7708941397088
-          E_lv_min: 0.07358833121754942
-          R_par: 0.025278166311194842
-          T_pwb_1s: 0.8641223543516445
-          timing_exponent: 0.5087626969339306
-          T_pww_1s: 0.14984040614782868
-        evaluations: 44
+          stressed_volume_ml: 1055.8536172511376
+          E_lv_min: 0.07366865713009481
+          R_par: 0.025222173663413016
+          T_pwb_1s: 0.8641024732740813
+          timing_exponent: 0.5095143159902774
+          T_pww_1s: 0.14995639169887584
+        evaluations: 57
       '4':
         values:
-          stressed_volume_ml: 1058.515231114917
-          E_lv_min: 0.07283142464807349
-          R_par: 0.025277987466533428
-          T_pwb_1s: 0.8693134666144299
-          timing_exponent: 0.4787287299040603
-          T_pww_1s: 0.1396680995737306
-        evaluations: 75
+          stressed_volume_ml: 1058.5647095021795
+          E_lv_min: 0.07277940672098913
+          R_par: 0.0249800938380358
+          T_pwb_1s: 0.8711295351573614
+          timing_exponent: 0.473151866384664
+          T_pww_1s: 0.1378796187503895
+        evaluations: 72
       '6':
         values:
-          stressed_volume_ml: 1060.4745587409056
-          E_lv_min: 0.07300940668203684
-          R_par: 0.025058153807113636
-          T_pwb_1s: 0.8625883028324636
-          timing_exponent: 0.4641135309893601
-          T_pww_1s: 0.14999803788459065
-        evaluations: 36
+          stressed_volume_ml: 1060.5234947974707
+          E_lv_min: 0.07303372841909041
+          R_par: 0.024906263624584937
+          T_pwb_1s: 0.8626207716560822
+          timing_exponent: 0.4629011680196856
+          T_pww_1s: 0.14999333784902025
+        evaluations: 32
       '8':
         values:
-          stressed_volume_ml: 1058.6534273784423
-          E_lv_min: 0.07288075681437688
-          R_par: 0.02521442754229319
-          T_pwb_1s: 0.8637514209234691
-          timing_exponent: 0.523464184634675
-          T_pww_1s: 0.14999999740210354
-        evaluations: 48
+          stressed_volume_ml: 1058.6768440423184
+          E_lv_min: 0.07289215187253069
+          R_par: 0.025211484136121877
+          T_pwb_1s: 0.8637598674036653
+          timing_exponent: 0.5237323357445277
+          T_pww_1s: 0.14999994010554643
+        evaluations: 49
   M-mean:
     description: C + the P-wave width T_pww_1s fitted (fixed in seconds, as in C);
       durations from the running-mean RR
     n_free: 6
     values:
-      stressed_volume_ml: 1058.6280115655788
-      E_lv_min: 0.07273307183177097
-      R_par: 0.02517823061054498
-      T_pwb_1s: 0.8633015543761117
-      timing_exponent: 0.4785151636673886
-      T_pww_1s: 0.14937335284652514
+      stressed_volume_ml: 1058.595156680393
+      E_lv_min: 0.07266893590023518
+      R_par: 0.025220347965607508
+      T_pwb_1s: 0.8625868845514199
+      timing_exponent: 0.4796399403903711
+      T_pww_1s: 0.1499638936438061
     in_sample:
-      rms_percent: 2.167877874810101
-      max_abs_percent: 5.89074067814479
+      rms_percent: 2.16863656721832
+      max_abs_percent: 5.825677580736011
       within_5: 62
       within_10: 64
       entries: 64
     in_sample_trends:
-      P_sas_syst: 44.54215285659677
-      P_sas_dias: 22.997259889591337
-      CO: 166.110159897488
+      P_sas_syst: 44.576459979874805
+      P_sas_dias: 23.00924164966962
+      CO: 166.13840183906103
     cv:
-      rms_percent: 2.5595231084476406
-      max_abs_percent: 9.106504661813197
+      rms_percent: 2.5610294293853224
+      max_abs_percent: 9.001556573811854
       within_5: 62
       within_10: 64
       entries: 64
     folds:
       '1':
         values:
-          stressed_volume_ml: 1055.7708941397088
-          E_lv_min: 0.07358833121754942
-          R_par: 0.025278166311194842
-          T_pwb_1s: 0.8641223543516445
-          timing_exponent: 0.5087626969339306
-          T_pww_1s: 0.14984040614782868
-        evaluations: 44
+          stressed_volume_ml: 1055.8536172511376
+          E_lv_min: 0.07366865713009481
+          R_par: 0.025222173663413016
+          T_pwb_1s: 0.8641024732740813
+          timing_exponent: 0.5095143159902774
+          T_pww_1s: 0.14995639169887584
+        evaluations: 57
       '4':
         values:
-          stressed_volume_ml: 1058.515231114917
-          E_lv_min: 0.07283142464807349
-          R_par: 0.025277987466533428
-          T_pwb_1s: 0.8693134666144299
-          timing_exponent: 0.4787287299040603
-          T_pww_1s: 0.1396680995737306
-        evaluations: 75
+          stressed_volume_ml: 1058.5647095021795
+          E_lv_min: 0.07277940672098913
+          R_par: 0.0249800938380358
+          T_pwb_1s: 0.8711295351573614
+          timing_exponent: 0.473151866384664
+          T_pww_1s: 0.1378796187503895
+        evaluations: 72
       '6':
         values:
-          stressed_volume_ml: 1060.4745587409056
-          E_lv_min: 0.07300940668203684
-          R_par: 0.025058153807113636
-          T_pwb_1s: 0.8625883028324636
-          timing_exponent: 0.4641135309893601
-          T_pww_1s: 0.14999803788459065
-        evaluations: 36
+          stressed_volume_ml: 1060.5234947974707
+          E_lv_min: 0.07303372841909041
+          R_par: 0.024906263624584937
+          T_pwb_1s: 0.8626207716560822
+          timing_exponent: 0.4629011680196856
+          T_pww_1s: 0.14999333784902025
+        evaluations: 32
       '8':
         values:
-          stressed_volume_ml: 1058.6534273784423
-          E_lv_min: 0.07288075681437688
-          R_par: 0.02521442754229319
-          T_pwb_1s: 0.8637514209234691
-          timing_exponent: 0.523464184634675
-          T_pww_1s: 0.14999999740210354
-        evaluations: 48
+          stressed_volume_ml: 1058.6768440423184
+          E_lv_min: 0.07289215187253069
+          R_par: 0.025211484136121877
+          T_pwb_1s: 0.8637598674036653
+          timing_exponent: 0.5237323357445277
+          T_pww_1s: 0.14999994010554643
+        evaluations: 49
     twin_of: M

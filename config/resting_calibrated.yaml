@@ -3,7 +3,7 @@
 # This file is what af_hemo_ros.model.default_parameters() loads.
 parameters:
   E_lv_max: 2.5
-  E_lv_min: 0.0703226889178796
+  E_lv_min: 0.07031462989589754
   V0_lv: 5.0
   E_rv_max: 1.15
   E_rv_min: 0.1
@@ -17,9 +17,9 @@ parameters:
   p0: 1.0
   T_vcp_1s: 0.3
   T_vrp_1s: 0.15
-  T_pwb_1s: 0.901747485484922
+  T_pwb_1s: 0.9018094681513198
   T_pww_1s: 0.09
-  timing_exponent: 0.4724309222798965
+  timing_exponent: 0.47151809461524297
   atrial_timing_exponent: 0.0
   atrial_width_exponent: 0.0
   timing_rr: beat
@@ -32,7 +32,7 @@ parameters:
   K_p: 5500.0
   K_f: 50.0
   K_p_mi: 5500.0
-  K_f_mi: 95.705436800021
+  K_f_mi: 95.57702799564531
   K_b: 2.0
   K_v_mi: 3.5
   K_v_ao: 7.0
@@ -60,11 +60,11 @@ parameters:
   R_pat: 0.01
   C_pat: 3.8
   L_pat: 0.0017
-  R_par: 0.02673262823424677
+  R_par: 0.026652517754387903
   R_pcp: 0.0385
   R_pvn: 0.006
   C_pvn: 20.5
-  stressed_volume_ml: 1051.532465955301
+  stressed_volume_ml: 1051.525113258357
   exercise_volume_rule: initial_state
   exercise_volume_ml_per_met: 0.0
 provenance:
@@ -73,16 +73,16 @@ provenance:
   calibrated_on: study.md Table 2, sinus rhythm, 1/4/6/8 METs (64 entries); no AF
     data
   free_parameters:
-    stressed_volume_ml: 1051.532465955301
-    E_lv_min: 0.0703226889178796
-    R_par: 0.02673262823424677
-    T_pwb_1s: 0.901747485484922
-    timing_exponent: 0.4724309222798965
-    K_f_mi: 95.705436800021
-  in_sample_rms_percent: 1.803
+    stressed_volume_ml: 1051.525113258357
+    E_lv_min: 0.07031462989589754
+    R_par: 0.026652517754387903
+    T_pwb_1s: 0.9018094681513198
+    timing_exponent: 0.47151809461524297
+    K_f_mi: 95.57702799564531
+  in_sample_rms_percent: 1.805
   in_sample_within_5_percent: 64/64
   trend_rest_to_8_met_percent:
-    P_sas_syst: 43.22
-    P_sas_dias: 21.88
-    CO: 163.88
+    P_sas_syst: 43.18
+    P_sas_dias: 21.86
+    CO: 163.82
   command: af-hemo calibrate --install

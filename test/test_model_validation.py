@@ -22,7 +22,7 @@ def test_validate_json_structure_and_resting_column(tmp_path, capsys):
             assert set(v) == {'mean', 'sd'} and v['sd'] >= 0.0
     # the shipped fit on all of Table 2 meets the goal: >= 60/64 entries within 5 %, none beyond
     # 10 % (docs/model.md: 64/64, largest 4.5 %), and the paper's rest -> 8 METs trends within
-    # 5 points (+0.2 / +2.9 / +3.9 points)
+    # 5 points (+0.2 / +2.9 / +3.8 points)
     errors = [e for col in data['percent_errors'].values() for e in col.values()]
     assert sum(abs(e) <= 5.0 for e in errors) >= 60 and max(abs(e) for e in errors) <= 10.0
     trend = data['trend_rest_to_8_met_percent']
