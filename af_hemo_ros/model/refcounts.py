@@ -18,7 +18,9 @@ own definition of the two increment functions (:func:`_define_plain_inc_dec`: lo
 subtract 1, store, return the new count) in place of numba's, before numba builds its runtime
 (i.e. before the first compiled function runs in the process). If the runtime is already built,
 or numba's module no longer has the layout this replaces, it does nothing and the process keeps
-numba's atomic counts (:func:`plain_refcounts` says which mode is active).
+numba's atomic counts (:func:`plain_refcounts` says which mode is active). The switch is
+process-wide: it would also cover other numba code in the process, which is why it requires
+that nothing compiled releases the GIL; no dependency of this project uses numba.
 """
 from __future__ import annotations
 
