@@ -214,6 +214,27 @@ def test_split_files_each_complete_and_listed(tmp_path):
     assert [s.sample_index for s in states] == list(range(300))
 
 
+def test_split_interval_starts_at_a_files_first_stamp_not_at_an_older_message(tmp_path):
+    """Topics arrive with different lags (a subscriber behind its publisher takes a state from
+    one queue and a seconds-older beat from another in turn): the older messages go into the
+    file in progress and do not make the next state split. Measured from the oldest stamp
+    instead, every state opened a file (one per message, whose cost made a loaded recorder fall
+    further behind and lose states)."""
+    with BagRecorder(str(tmp_path), 'lagged', split_seconds=1.0, min_split_wall_seconds=0) as rec:
+        rec.add_topic('/virtual_patient/state', HemodynamicState, STATE_QOS)
+        rec.add_topic('/virtual_patient/beat', BeatMetrics, STATE_QOS)
+        for i in range(150):                      # states over 1.5 s, beats 5 s behind them
+            t = T0 + 10 * 10**9 + i * 10_000_000
+            rec.write('/virtual_patient/state', stamped(HemodynamicState, t, sample_index=i), t)
+            old = t - 5 * 10**9
+            rec.write('/virtual_patient/beat', stamped(BeatMetrics, old, beat_index=i), old)
+    assert len(rec.files) == 2                    # one split, when the states pass 1 s
+    with open(rec.files[0], 'rb') as f:
+        first = [deserialize_message(m.data, HemodynamicState).sample_index
+                 for _, c, m in make_reader(f).iter_messages() if c.topic.endswith('/state')]
+    assert first == list(range(100))
+
+
 def test_split_by_bytes(tmp_path):
     rec = record_sample_bag(tmp_path, split_bytes=20_000)
     assert len(rec.files) >= 4

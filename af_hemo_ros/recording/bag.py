@@ -13,7 +13,8 @@ the provenance (model version, parameters, seed, rhythm, command line...) writte
 of each file, so even a truncated file says how it was made.
 
 One file per recording by default, as ``ros2 bag record`` writes it; a new file starts only
-when asked: once the current one spans ``split_seconds`` of stamp (sim) time (but not more often
+when asked: once a message is ``split_seconds`` of stamp (sim) time past the current file's
+first message (older messages never split: topics arrive with different lags) (but not more often
 than every ``min_split_wall_seconds`` of wall time, so a run at 100x real time does not produce
 thousands of files) or holds ``split_bytes`` of message data (``max_bag_duration_s`` /
 ``max_bag_size_mb`` on the node and the recorder).
@@ -146,12 +147,13 @@ class _Topic:
 
 
 class _FileStats:
-    __slots__ = ('path', 'count', 'start_ns', 'end_ns', 'bytes', 'wall_start')
+    __slots__ = ('path', 'count', 'first_ns', 'start_ns', 'end_ns', 'bytes', 'wall_start')
 
     def __init__(self, path, wall_start):
         self.path = path
         self.count = 0
-        self.start_ns = None
+        self.first_ns = None    # stamp of the file's first message: where its split interval starts
+        self.start_ns = None    # min / max stamp in the file (metadata.yaml)
         self.end_ns = None
         self.bytes = 0
         self.wall_start = wall_start
@@ -159,6 +161,8 @@ class _FileStats:
     def add(self, stamp_ns, size):
         self.count += 1
         self.bytes += size
+        if self.first_ns is None:
+            self.first_ns = stamp_ns
         self.start_ns = stamp_ns if self.start_ns is None else min(self.start_ns, stamp_ns)
         self.end_ns = stamp_ns if self.end_ns is None else max(self.end_ns, stamp_ns)
 
@@ -390,7 +394,11 @@ class BagRecorder:
             return False
         if self._split_bytes is not None and current.bytes >= self._split_bytes:
             return True
-        return (self._split_ns is not None and stamp_ns - current.start_ns >= self._split_ns
+        # measured from the file's first stamp, not its oldest: topics arrive with different lags
+        # (a backlog of beats can be seconds older than the newest state), and an older message
+        # must not make the next newer one split (that was a split per message, whose cost made
+        # the recorder fall further behind and lose states from its DDS queue under load)
+        return (self._split_ns is not None and stamp_ns - current.first_ns >= self._split_ns
                 and self._clock() - current.wall_start >= self._min_split_wall)
 
     def _open_file(self):
