@@ -1,4 +1,4 @@
-"""How much the study's AF results depend on the integrator tolerance (docs/study.md "Why the study ran at rtol 3e-4 before the predictive step control").
+"""How much the study's AF results depend on the integrator tolerance (docs/study.md "How the study's results depend on rtol").
 
     .venv/bin/python benchmarks/bench_study_rtol.py [--beats 1000] [--jobs 2] [--rtols 1e-3,3e-4,1e-4,3e-5]
 
