@@ -15,14 +15,17 @@ BEATS = 150
 SEED = 1
 # Why the VCIs are judged through the run means: a VCI is |dq_SHR| / |dq_HHR|, and where a
 # series hardly changes from rest the same agreement of the run means is amplified by
-# |q| / |dq|. With the shipped set (variant J) V_la,ed at 4 METs changes by 0.012 mmHg (SHR) and
-# 0.004 mmHg (HHR) on ~10 mmHg, so a 1e-5 difference of the means moves that VCI (3.25) by 0.13,
-# while the best-conditioned VCIs agree to 1e-4. So: every run mean must agree within
-# MAX_REL_MEAN, and every VCI within what that agreement allows, VCI * MAX_REL_MEAN *
+# |q| / |dq|. With the shipped set the left-atrial values at 4 METs change by hundredths of a
+# mmHg on ~10 mmHg (amplification ~1,700 at 1,000 beats), so a 1e-5 difference of the means
+# moves that VCI by ~0.02, while the best-conditioned VCIs agree to 1e-5. So: every run mean must
+# agree within MAX_REL_MEAN, and every VCI within what that agreement allows, VCI * MAX_REL_MEAN *
 # sum over SHR, HHR of (|q_rest| + |q_ex|) / |q_ex - q_rest| (first order).
-# Measured at BEATS = 150 (seed 1, rtol 3e-4, variant J, integrator before main 3a26bd6): run means within 7.2e-5 (P_pvn, HHR
-# 6 METs); max |dVCI| / (VCI * amplification) 2.4e-5; median |dVCI| 6.1e-5; 48/48 marks equal.
-# (Before, with variant C, the bound was |dVCI| / max(1, VCI) < 0.004: 0.026 now at V_la,ed.)
+# Measured at BEATS = 150 (seed 1, the study's rtol 1e-3, the shipped set of main 3870868;
+# examples/record_protocol.py --beats 150): run means within 1.1e-5 (P_lv,ed, SHR 1 MET); max
+# |dVCI| / (VCI * amplification) 2.8e-6; median |dVCI| 8.6e-6; 48/48 marks equal; the study VCI
+# nearest a threshold (P_pas,dias at 8 METs, 0.852) agrees to < 1e-4 (docs/recording.md).
+# (With set J before its refit, on the integrator before main 3a26bd6: run means within 7.2e-5;
+# with variant C the bound was |dVCI| / max(1, VCI) < 0.004.)
 MAX_REL_MEAN = 5e-4
 MEDIAN_ABS_DVCI = 0.0002
 NEAREST_THRESHOLD_DVCI = 0.001
