@@ -20,10 +20,10 @@ SEED = 1
 # moves that VCI by ~0.02, while the best-conditioned VCIs agree to 1e-5. So: every run mean must
 # agree within MAX_REL_MEAN, and every VCI within what that agreement allows, VCI * MAX_REL_MEAN *
 # sum over SHR, HHR of (|q_rest| + |q_ex|) / |q_ex - q_rest| (first order).
-# Measured at BEATS = 150 (seed 1, the study's rtol 1e-3, the shipped set of main 3870868;
-# examples/record_protocol.py --beats 150): run means within 1.1e-5 (P_lv,ed, SHR 1 MET); max
-# |dVCI| / (VCI * amplification) 2.8e-6; median |dVCI| 8.6e-6; 48/48 marks equal; the study VCI
-# nearest a threshold (P_pas,dias at 8 METs, 0.852) agrees to < 1e-4 (docs/recording.md).
+# Measured at BEATS = 150 (seed 1, the study's rtol 1e-3, the shipped set of main 889f954;
+# examples/record_protocol.py --beats 150): run means within 1.5e-5 (SW/min, SHR 1 MET); max
+# |dVCI| / (VCI * amplification) 2.9e-6; median |dVCI| 1.3e-5; 48/48 marks equal; the study VCI
+# nearest a threshold (P_pas,dias at 8 METs, 0.853) agrees to 1.1e-5 (docs/recording.md).
 # (With set J before its refit, on the integrator before main 3a26bd6: run means within 7.2e-5;
 # with variant C the bound was |dVCI| / max(1, VCI) < 0.004.)
 MAX_REL_MEAN = 5e-4
