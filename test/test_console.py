@@ -60,8 +60,9 @@ def test_cache_ready_says_whether_numba_will_compile(tmp_path):
 
 
 def test_af_hemo_run_quiet_prints_the_banner():
-    with RosHarness() as ros, managed_process(['af-hemo', 'run', '--quiet', '--rtf', '10', '--ros-args',
-                                               '-r', '__ns:=/quiet']) as proc:
+    # ports 0: the default ports may be held by a user's (or another suite's) running patient
+    with RosHarness() as ros, managed_process(['af-hemo', 'run', '--quiet', '--rtf', '10', '--bridge-port', '0',
+                                               '--monitor-port', '0', '--ros-args', '-r', '__ns:=/quiet']) as proc:
         beats = ros.subscribe(BeatMetrics, '/quiet/virtual_patient/beat')
         assert ros.spin_until(lambda: len(beats) >= 3 or proc.poll() is not None, 60)
         proc.send_signal(2)

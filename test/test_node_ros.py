@@ -149,12 +149,14 @@ def test_rates_are_configurable_and_change_at_a_beat_boundary(ros, patient, tmp_
     steps = np.diff(stamps)
     assert set(steps.tolist()) <= {10_000_000, 20_000_000}          # only the two grids
     assert steps[0] == 20_000_000
-    switch = int(np.flatnonzero(steps == 10_000_000)[0])
-    assert np.all(steps[switch:] == 10_000_000)                      # one switch, at a beat start
-    first_new = states[switch + 1]
-    assert first_new.beat_index != states[switch].beat_index and first_new.t_in_beat_s < 0.01
-    assert [m.sample_index for m in states[switch + 1:switch + 4]] == [
-        round(m.t_sim_s * 100) for m in states[switch + 1:switch + 4]]
+    # the new grid starts with the first state of the beat after the change; the step into it
+    # is 10 or 20 ms, depending on where that beat starts on the old 20-ms grid
+    beat = states[int(np.flatnonzero(steps == 10_000_000)[0]) + 1].beat_index
+    first = next(i for i, m in enumerate(states) if m.beat_index == beat)
+    assert np.all(steps[:first - 1] == 20_000_000) and np.all(steps[first:] == 10_000_000)  # one switch
+    first_new = states[first]
+    assert first_new.beat_index != states[first - 1].beat_index and first_new.t_in_beat_s < 0.01
+    assert [m.sample_index for m in states[first:first + 3]] == [round(m.t_sim_s * 100) for m in states[first:first + 3]]
     assert chunks[-1].sample_rate_hz == 500.0 and len(chunks[-1].p_lv) == 50
 
 
