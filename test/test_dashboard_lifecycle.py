@@ -118,7 +118,11 @@ def test_a_subscription_the_sdk_refused_is_restored_by_re_advertising_the_channe
                 await client.wait_until(lambda: (client.channel(STATE) or {}).get('id', lost) != lost,
                                         10, 'the channel re-advertised')
                 assert (await client.next_matching(state, any_message, 30)).data.t_sim_s >= 0.0
-                assert client.resubscribed == 1
-                # the unknown channel 987654 was no reason to re-advertise anything
-                assert bridge.counts['readvertised'] == 1
+                # one re-advertise for the reported loss, plus one for every real refusal the
+                # SDK sent us meanwhile (under load our resubscribe can hit its advertise race
+                # again: seen once with two CPU burners) — and none for the unknown channel 987654
+                raced = sum(s['message'].startswith('Unknown channel ID: ')
+                            and s['message'] != 'Unknown channel ID: 987654' for s in client.statuses)
+                assert bridge.counts['readvertised'] == 1 + raced
+                assert client.resubscribed == bridge.counts['readvertised']
         asyncio.run(body())
