@@ -94,7 +94,7 @@ def ignore_sigint():
 WAITING = [p for p in SNIPPETS if 'wait_for_service' in p.values[0]]
 
 
-def handled_a_beat(ros, proc, code: str):
+def spin_until_it_handled_a_beat(ros, proc, code: str) -> bool:
     """For a snippet that spins on the beats (``rclpy.spin(node)``): publish beats until it has
     visibly handled one (printed a line, or published a rate command), i.e. it is inside
     rclpy.spin's wait. A SIGINT in spin's first milliseconds instead can hit a race inside
@@ -102,18 +102,22 @@ def handled_a_beat(ros, proc, code: str):
     never returns; seen once in a clean-clone run) — not the snippet's code, and not what a
     user's Ctrl-C meets. Other snippets: True at once."""
     if 'rclpy.spin(node)' not in code:
-        return lambda: True
-    beats = ros.publisher(BeatMetrics, BEATS)
-    commands = ros.subscribe(Float64, RATE_COMMAND)
+        return True
+    commands = []
+    beats = ros.probe.create_publisher(BeatMetrics, BEATS, 10)
+    listener = ros.probe.create_subscription(Float64, RATE_COMMAND, commands.append, 10)
     out = proc.stdout.fileno()
 
     def handled() -> bool:
-        if commands.messages or select.select([out], [], [], 0)[0]:
-            ros.probe.destroy_publisher(beats)
+        if commands or select.select([out], [], [], 0)[0] or proc.poll() is not None:
             return True
         beats.publish(BeatMetrics(heart_rate_bpm=70.0, met=1.0))
         return False
-    return handled
+    try:
+        return ros.spin_until(handled, 60)
+    finally:
+        ros.probe.destroy_publisher(beats)
+        ros.probe.destroy_subscription(listener)
 
 
 def interrupt_once_running(ros, tmp_path, code: str, node: str, **popen_kwargs):
@@ -123,7 +127,7 @@ def interrupt_once_running(ros, tmp_path, code: str, node: str, **popen_kwargs):
     with managed_process(['python', str(script)], cwd=tmp_path, **popen_kwargs) as proc:
         running = ros.spin_until(lambda: set_up(ros.probe, node) or proc.poll() is not None, 60)
         if running and proc.poll() is None:
-            running = ros.spin_until(handled_a_beat(ros, proc, code), 60)
+            running = spin_until_it_handled_a_beat(ros, proc, code)
         if not running or proc.poll() is not None:
             proc.kill()
             pytest.fail(f'{node} did not get going: {proc.communicate(timeout=30)[1]}')
